@@ -1,0 +1,58 @@
+cmake_minimum_required(VERSION 3.18)
+project(adaptive_rollout VERSION 0.1.0 LANGUAGES CXX)
+
+# Tests and experiment mains only when this is the top-level project (fmt / google-benchmark style).
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(AR_MASTER_PROJECT ON)
+else()
+  set(AR_MASTER_PROJECT OFF)
+endif()
+option(AR_BUILD_TESTS "Build the GoogleTest suites" ${AR_MASTER_PROJECT})
+option(AR_BUILD_EXPERIMENTS "Build the experiment mains" ${AR_MASTER_PROJECT})
+option(AR_WERROR "Treat compiler warnings as errors" OFF)
+option(AR_USE_PCH "Precompile torch/torch.h once and reuse it in every torch target" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(Torch REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(ArHelpers)
+
+# Every ar target links ar_deps, so all of them compile with identical flags and can share the
+# precompiled header below.
+add_library(ar_deps INTERFACE)
+target_link_libraries(ar_deps INTERFACE torch Eigen3::Eigen spdlog::spdlog)
+
+if(AR_USE_PCH)
+  add_library(ar_torch_pch OBJECT cmake/pch.cpp)
+  target_link_libraries(ar_torch_pch PRIVATE ar_deps)
+  # Same warning flags as every consumer: -Wpedantic changes predefined macros, and gcc refuses
+  # a PCH built with different ones (-Winvalid-pch).
+  ar_set_warnings(ar_torch_pch)
+  target_precompile_headers(ar_torch_pch PRIVATE <torch/torch.h> <Eigen/Core> <spdlog/spdlog.h>)
+endif()
+
+# Dependencies point one way: envs, models -> framework -> agents -> experiments.
+add_subdirectory(envs)
+add_subdirectory(models)
+add_subdirectory(framework)
+add_subdirectory(agents)
+
+if(AR_BUILD_EXPERIMENTS)
+  add_subdirectory(experiments)
+endif()
+
+if(AR_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

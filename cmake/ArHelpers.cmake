@@ -1,0 +1,34 @@
+# Shared build helpers for adaptive-rollout targets.
+
+# Warnings every target gets.
+function(ar_set_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(AR_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+# Torch headers cost ~15 s per translation unit on 2 cores. One precompiled header holding
+# torch/torch.h is built once (target ar_torch_pch) and reused by every target that includes torch.
+# REUSE_FROM needs identical compile flags, so every torch target goes through this function.
+function(ar_use_torch_pch target)
+  if(AR_USE_PCH)
+    if(NOT TARGET ar_torch_pch)
+      message(FATAL_ERROR "ar_torch_pch must be defined before ${target}")
+    endif()
+    target_precompile_headers(${target} REUSE_FROM ar_torch_pch)
+  endif()
+endfunction()
+
+# Adds a GoogleTest executable `name` from the given sources, linked to the listed libraries,
+# with every TEST registered in ctest. Usage: ar_add_test(name SOURCES a.cpp b.cpp LIBS ar::envs)
+function(ar_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  ar_set_warnings(${name})
+  ar_use_torch_pch(${name})
+  gtest_discover_tests(${name}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1")
+endfunction()

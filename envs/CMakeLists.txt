@@ -1,0 +1,25 @@
+# ar::envs — environments.
+#
+# Two targets, one folder: ar::envs_core is the torch-free part (the Env interface, the
+# dynamics in Eigen/double, make_env), and ar::envs adds what touches torch (tensor conversion
+# and the batched termination functions used inside imagined rollouts). Tools that only step
+# envs, such as env_replay, link ar::envs_core and never load libtorch (whose static
+# initialisation costs ~0.7 s per process; torch's CMake config forces --no-as-needed).
+add_library(ar_envs_core STATIC
+  env.cpp
+  cartpole.cpp
+  registry.cpp)
+add_library(ar::envs_core ALIAS ar_envs_core)
+target_include_directories(ar_envs_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_link_libraries(ar_envs_core PUBLIC Eigen3::Eigen)
+# Env steps must round exactly like Gymnasium's Python: no fused multiply-add contraction.
+target_compile_options(ar_envs_core PRIVATE -ffp-contract=off)
+ar_set_warnings(ar_envs_core)
+
+add_library(ar_envs STATIC
+  tensor.cpp
+  termination.cpp)
+add_library(ar::envs ALIAS ar_envs)
+target_link_libraries(ar_envs PUBLIC ar_envs_core ar_deps)
+ar_set_warnings(ar_envs)
+ar_use_torch_pch(ar_envs)

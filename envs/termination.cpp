@@ -1,0 +1,49 @@
+#include "envs/termination.h"
+
+#include "envs/cartpole.h"
+#include "envs/registry.h"
+
+#include <torch/torch.h>
+
+#include <sstream>
+#include <stdexcept>
+
+namespace ar {
+namespace {
+
+void check_obs(const torch::Tensor& obs, int64_t dim, const char* who) {
+  if (obs.dim() != 2 || (dim > 0 && obs.size(1) != dim) || !obs.is_floating_point()) {
+    std::ostringstream os;
+    os << who << ": observations of shape " << obs.sizes() << " and dtype " << obs.dtype()
+       << " are invalid; expected a floating tensor [N, " << (dim > 0 ? std::to_string(dim) : "D")
+       << "]";
+    throw std::invalid_argument(os.str());
+  }
+}
+
+}  // namespace
+
+torch::Tensor cartpole_terminal(const torch::Tensor& obs) {
+  check_obs(obs, 4, "cartpole_terminal");
+  using C = CartPoleConstants;
+  // Widen before comparing: a float32 comparison would round the thresholds to float.
+  const torch::Tensor s = obs.to(torch::kDouble);
+  const torch::Tensor x = s.select(1, 0);
+  const torch::Tensor theta = s.select(1, 2);
+  return x.lt(-C::kXThreshold) | x.gt(C::kXThreshold) | theta.lt(-C::kThetaThresholdRadians) |
+         theta.gt(C::kThetaThresholdRadians);
+}
+
+TerminationFn termination_fn(const std::string& id) {
+  const std::string c = canonical_env_id(id);
+  if (c == "CartPole-v1" || c == "CartPole-v0") return cartpole_terminal;
+  // Every id make_env knows must appear above; tests/envs/termination_test.cpp checks it.
+  throw std::logic_error("termination_fn: env '" + c + "' has no termination function");
+}
+
+torch::Tensor never_terminal(const torch::Tensor& obs) {
+  check_obs(obs, 0, "never_terminal");
+  return torch::zeros({obs.size(0)}, torch::kBool);
+}
+
+}  // namespace ar

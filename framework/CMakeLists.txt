@@ -1,0 +1,12 @@
+# ar::framework — what every agent shares: replay, seeding, runtime settings (and, from the
+# rollout issue on, the rollout component and the training loop). Depends on envs and models.
+add_library(ar_framework STATIC
+  io.cpp
+  replay.cpp
+  runtime.cpp
+  seeding.cpp)
+add_library(ar::framework ALIAS ar_framework)
+target_include_directories(ar_framework PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_link_libraries(ar_framework PUBLIC ar::envs ar::models ar_deps)
+ar_set_warnings(ar_framework)
+ar_use_torch_pch(ar_framework)

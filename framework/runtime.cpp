@@ -1,0 +1,37 @@
+#include "framework/runtime.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <stdexcept>
+
+// Provided by OpenBLAS when it is the BLAS torch loaded; weak so that another BLAS still links.
+extern "C" void openblas_set_num_threads(int) __attribute__((weak));
+
+namespace ar {
+
+void configure_threads(int threads) {
+  if (threads < 1) {
+    throw std::invalid_argument("configure_threads: threads = " + std::to_string(threads) +
+                                " is invalid; expected >= 1");
+  }
+  torch::set_num_threads(threads);
+  try {
+    torch::set_num_interop_threads(threads);
+  } catch (const c10::Error&) {
+    // Already set, or parallel work already ran: torch allows this call once only.
+  }
+  if (openblas_set_num_threads != nullptr) openblas_set_num_threads(threads);
+}
+
+void configure_logging(const std::string& level) {
+  const spdlog::level::level_enum l = spdlog::level::from_str(level);
+  if (l == spdlog::level::off && level != "off") {
+    throw std::invalid_argument("configure_logging: level '" + level +
+                                "' is invalid; expected trace, debug, info, warn, error or off");
+  }
+  spdlog::set_level(l);
+  spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+}
+
+}  // namespace ar

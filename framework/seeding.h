@@ -1,0 +1,46 @@
+#pragma once
+/// \file
+/// Seeding: one experiment seed derives independent random streams for every consumer. The
+/// library never seeds or reads torch's global generator; it uses the generators passed in.
+
+#include <ATen/core/Generator.h>
+
+#include <cstdint>
+
+namespace ar {
+
+/// The consumers of randomness in one run. The value is the stream id fed to derive_seed.
+enum class RngStream : uint64_t {
+  kEnv = 1,          ///< env resets
+  kExploration = 2,  ///< epsilon-greedy draws, exploration noise
+  kModelInit = 3,    ///< parameter initialisation
+  kDropout = 4,      ///< MC-dropout masks and rollout particle noise
+  kReplay = 5,       ///< minibatch and normalizer-sample indices
+};
+
+/// A 64-bit seed for `stream` from the experiment `seed`: splitmix64 over (seed, stream), so
+/// streams are decorrelated and adding a stream never changes the others.
+uint64_t derive_seed(uint64_t seed, RngStream stream);
+
+/// A CPU generator seeded with `seed`.
+at::Generator make_generator(uint64_t seed);
+
+/// The generators of one run, all derived from one experiment seed.
+struct RunRngs {
+  /// Builds every stream from `seed` with derive_seed.
+  explicit RunRngs(uint64_t seed);
+  uint64_t seed;
+  /// Seed for `Env::reset(seed)` of the first episode (later episodes continue the env's engine).
+  uint64_t env_seed;
+  at::Generator exploration;
+  at::Generator model_init;
+  at::Generator dropout;
+  at::Generator replay;
+};
+
+/// A uniform double in [0, 1) from 53 bits of `gen` (cheaper than a one-element tensor draw).
+double uniform01(at::Generator& gen);
+/// A uniform integer in [0, n) from `gen`; n >= 1.
+int64_t uniform_int(at::Generator& gen, int64_t n);
+
+}  // namespace ar

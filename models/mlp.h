@@ -1,0 +1,99 @@
+#pragma once
+/// \file
+/// A tanh MLP whose dropout is an explicit argument of the forward pass (MC dropout), never a
+/// train()/eval() mode. Dropout sits after every hidden activation; the output layer is linear.
+
+#include <ATen/core/Generator.h>
+#include <torch/nn/module.h>
+#include <torch/nn/pimpl.h>
+#include <torch/types.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace ar {
+
+/// Options for Mlp.
+/// Example:
+///   Mlp net(MlpOptions(/*in=*/6, /*out=*/4).hidden(8).hidden_layers(2).dropout(0.05), gen);
+struct MlpOptions {
+  MlpOptions(int64_t in, int64_t out) : in_(in), out_(out) {}
+  /// Input width. Must be >= 1.
+  TORCH_ARG(int64_t, in);
+  /// Output width. Must be >= 1.
+  TORCH_ARG(int64_t, out);
+  /// Width of every hidden layer. Default: 8 (the paper's f and r).
+  TORCH_ARG(int64_t, hidden) = 8;
+  /// Number of hidden layers. Default: 2 (the paper's "3-layer" networks: three linear layers).
+  TORCH_ARG(int64_t, hidden_layers) = 2;
+  /// Dropout probability after every hidden activation, in [0, 1). Default: 0.05.
+  TORCH_ARG(double, dropout) = 0.05;
+
+ public:
+  /// Throws std::invalid_argument naming the field and its value when one is out of range.
+  void validate() const;
+};
+
+/// Fixed dropout masks for K particles: one tensor [K, hidden] per hidden layer, already scaled
+/// by 1 / (1 - p) (inverted dropout), so a kept unit is multiplied by exactly 1 / (1 - p) and a
+/// dropped one by 0. With p = 0 every mask is all ones.
+struct DropoutMasks {
+  std::vector<torch::Tensor> layers;
+  /// K, the number of particles the masks are for (0 when empty).
+  int64_t particles() const { return layers.empty() ? 0 : layers.front().size(0); }
+};
+
+/// Mean and (unbiased, K - 1) variance over K Monte Carlo samples.
+struct MeanVar {
+  torch::Tensor mean;
+  torch::Tensor var;
+};
+
+/// Reduces samples [K, ...] over dim 0 to their mean and unbiased variance [...].
+/// Throws std::invalid_argument when K < 2 (a variance needs two samples).
+MeanVar mean_var_over_samples(const torch::Tensor& samples);
+
+/// tanh MLP with MC dropout. Parameters are initialised like torch::nn::Linear's default
+/// (uniform in +-1/sqrt(fan_in) for weights and biases) but from the generator passed in, so no
+/// global torch generator is ever read.
+class MlpImpl : public torch::nn::Module {
+ public:
+  /// Builds the layers and initialises them from `init_gen`. Throws on invalid options.
+  MlpImpl(MlpOptions options, at::Generator& init_gen);
+
+  /// Deterministic pass, no dropout (the network's weights as trained): x [..., in] -> [..., out].
+  torch::Tensor forward(const torch::Tensor& x) const;
+  /// MC-dropout pass with fresh masks for every row: x [..., in] -> [..., out]. Training uses
+  /// this too (dropout on, as the paper trains). With p = 0 it equals forward(x) exactly.
+  torch::Tensor forward_sampled(const torch::Tensor& x, at::Generator& gen) const;
+  /// MC-dropout pass with fixed per-particle masks: x [K, B, in] -> [K, B, out]; row (k, b) uses
+  /// mask k. One batched op per layer, no loop over K. Throws when K or widths do not match.
+  torch::Tensor forward_masked(const torch::Tensor& x, const DropoutMasks& masks) const;
+  /// Samples masks for K particles from `gen` (see DropoutMasks).
+  DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
+
+  /// Re-initialises every parameter from `gen` (the constructor calls this).
+  void reset_parameters(at::Generator& gen);
+
+  const MlpOptions& options() const { return options_; }
+  /// Weight of linear layer i, [out_i, in_i]; layer 0 reads the input.
+  const torch::Tensor& weight(size_t i) const { return weights_.at(i); }
+  /// Bias of linear layer i, [out_i].
+  const torch::Tensor& bias(size_t i) const { return biases_.at(i); }
+  size_t num_linear_layers() const { return weights_.size(); }
+
+ private:
+  void check_input(const torch::Tensor& x, const char* who) const;
+  torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
+
+  MlpOptions options_;
+  std::vector<torch::Tensor> weights_;
+  std::vector<torch::Tensor> biases_;
+};
+TORCH_MODULE(Mlp);
+
+/// One-hot encodes discrete actions [...] (int64) into [..., n] float32.
+/// Throws std::invalid_argument when an index is outside [0, n).
+torch::Tensor one_hot_actions(const torch::Tensor& actions, int64_t n);
+
+}  // namespace ar

@@ -1,0 +1,29 @@
+include(GoogleTest)
+# Debian's interpreter (installed by scripts/deps.sh) rather than whatever python3 comes first.
+if(EXISTS /usr/bin/python3 AND NOT Python3_EXECUTABLE)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 COMPONENTS Interpreter)
+
+# One executable per source folder; each file mirrors a source file.
+ar_add_test(envs_tests
+  SOURCES envs/cartpole_test.cpp envs/termination_test.cpp
+  LIBS ar::envs)
+ar_add_test(models_tests
+  SOURCES models/mlp_test.cpp models/models_test.cpp
+  LIBS ar::models ar::framework)
+ar_add_test(framework_tests
+  SOURCES framework/io_test.cpp framework/replay_test.cpp framework/seeding_test.cpp
+  LIBS ar::framework)
+
+# env_replay against an independent transcription of Gymnasium's CartPole (tests/envs/).
+if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
+  foreach(env cartpole cartpole-v0)
+    add_test(NAME env_replay.matches_reference.${env}
+      COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/envs/cartpole_reference.py
+              --env-replay $<TARGET_FILE:env_replay> --env ${env} --cases 300 --seed 1)
+  endforeach()
+  add_test(NAME env_replay.rejects_bad_input
+    COMMAND ${CMAKE_COMMAND} -DENV_REPLAY=$<TARGET_FILE:env_replay>
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/envs/env_replay_errors.cmake)
+endif()

@@ -1,0 +1,194 @@
+// MC-dropout MLP: exact identities without dropout, statistical bounds with it.
+#include "framework/seeding.h"
+#include "models/mlp.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+
+namespace ar {
+namespace {
+
+Mlp make_mlp(MlpOptions o, uint64_t seed = 1) {
+  at::Generator g = make_generator(seed);
+  return Mlp(o, g);
+}
+
+TEST(Mlp, DeterministicPassEqualsAHandComputation) {
+  // 2 -> 2 -> 1 with one hidden layer and hand-set weights.
+  Mlp net = make_mlp(MlpOptions(2, 1).hidden(2).hidden_layers(1).dropout(0.0));
+  {
+    torch::NoGradGuard g;
+    net->weight(0).copy_(torch::tensor({{0.5f, -1.0f}, {2.0f, 0.25f}}));
+    net->bias(0).copy_(torch::tensor({0.1f, -0.2f}));
+    net->weight(1).copy_(torch::tensor({{1.5f, -0.5f}}));
+    net->bias(1).copy_(torch::tensor({0.3f}));
+  }
+  const double x0 = 0.4, x1 = -0.8;
+  const double h0 = std::tanh(0.5 * x0 - 1.0 * x1 + 0.1);
+  const double h1 = std::tanh(2.0 * x0 + 0.25 * x1 - 0.2);
+  const double expected = 1.5 * h0 - 0.5 * h1 + 0.3;
+  const torch::Tensor y = net->forward(torch::tensor({{0.4f, -0.8f}}));
+  ASSERT_EQ(y.sizes(), torch::IntArrayRef({1, 1}));
+  EXPECT_NEAR(y.item<double>(), expected, 1e-6);
+}
+
+TEST(Mlp, ZeroDropoutGivesTheDeterministicNetworkExactly) {
+  Mlp net = make_mlp(MlpOptions(6, 4).hidden(8).dropout(0.0));
+  at::Generator g = make_generator(5);
+  const torch::Tensor x = torch::randn({10, 3, 6}, g);
+  const torch::Tensor det = net->forward(x);
+  EXPECT_TRUE(torch::equal(net->forward_sampled(x, g), det));
+  EXPECT_TRUE(torch::equal(net->forward_masked(x, net->sample_masks(10, g)), det));
+  EXPECT_TRUE(torch::equal(net->forward_sampled(x, g), net->forward_sampled(x, g)));
+}
+
+TEST(Mlp, McVarianceIsZeroWithoutDropoutAndPositiveWithIt) {
+  at::Generator g = make_generator(9);
+  const torch::Tensor x = torch::randn({1, 5}, g).expand({200, 5});
+  for (double p : {0.0, 0.05, 0.3}) {
+    Mlp net = make_mlp(MlpOptions(5, 1).hidden(64).dropout(p));
+    const MeanVar mv = mean_var_over_samples(net->forward_sampled(x, g));
+    if (p == 0.0) {
+      // Identical rows may round differently in different GEMM blocks (1 float ulp), so the
+      // sample variance is at most ~1e-16 rather than exactly 0. The models' predict_mc
+      // short-circuits p = 0 to an exact zero (tests/models/models_test.cpp).
+      EXPECT_LT(mv.var.item<double>(), 1e-12);
+    } else {
+      EXPECT_GT(mv.var.item<double>(), 1e-6) << "p = " << p;
+    }
+  }
+}
+
+TEST(Mlp, MaskKeepRateMatchesOneMinusP) {
+  Mlp net = make_mlp(MlpOptions(3, 1).hidden(100).dropout(0.2));
+  at::Generator g = make_generator(2);
+  const DropoutMasks m = net->sample_masks(200, g);
+  ASSERT_EQ(m.layers.size(), 2u);
+  for (const torch::Tensor& layer : m.layers) {
+    ASSERT_EQ(layer.sizes(), torch::IntArrayRef({200, 100}));
+    // Kept units carry 1 / (1 - p), dropped ones 0.
+    const torch::Tensor kept = layer.gt(0);
+    EXPECT_TRUE(torch::allclose(layer.masked_select(kept), torch::full({1}, 1.0 / 0.8)));
+    // 20000 Bernoulli(0.8) draws: sd of the mean is 0.0028; 5 sd bound.
+    EXPECT_NEAR(kept.to(torch::kDouble).mean().item<double>(), 0.8, 0.015);
+  }
+}
+
+TEST(Mlp, FixedMasksGiveIdenticalOutputsForTheSameParticleAndDifferentOnesAcross) {
+  Mlp net = make_mlp(MlpOptions(4, 2).hidden(32).dropout(0.3));
+  at::Generator g = make_generator(11);
+  const int64_t k = 6, b = 5;
+  const torch::Tensor row = torch::randn({4}, g);
+  const torch::Tensor x = row.expand({k, b, 4}).contiguous();
+  const DropoutMasks masks = net->sample_masks(k, g);
+  const torch::Tensor y = net->forward_masked(x, masks);
+  ASSERT_EQ(y.sizes(), torch::IntArrayRef({k, b, 2}));
+  for (int64_t i = 0; i < k; ++i) {
+    // Same input and same particle: every row identical, up to GEMM rounding across blocks.
+    for (int64_t j = 1; j < b; ++j) EXPECT_TRUE(torch::allclose(y[i][j], y[i][0], 0, 1e-6));
+  }
+  // Different particles see different masks; with p = 0.3 over 64 units they differ.
+  int64_t distinct = 0;
+  for (int64_t i = 1; i < k; ++i) distinct += !torch::allclose(y[i][0], y[0][0], 0, 1e-4);
+  EXPECT_EQ(distinct, k - 1);
+  // The same masks applied again reproduce the outputs.
+  EXPECT_TRUE(torch::equal(net->forward_masked(x, masks), y));
+}
+
+TEST(Mlp, BatchedMaskedPassEqualsKSeparatePasses) {
+  Mlp net = make_mlp(MlpOptions(6, 4).hidden(16).dropout(0.25));
+  at::Generator g = make_generator(13);
+  const int64_t k = 7, b = 9;
+  const torch::Tensor x = torch::randn({k, b, 6}, g);
+  const DropoutMasks masks = net->sample_masks(k, g);
+  const torch::Tensor batched = net->forward_masked(x, masks);
+  for (int64_t i = 0; i < k; ++i) {
+    DropoutMasks one;
+    for (const torch::Tensor& m : masks.layers) one.layers.push_back(m.narrow(0, i, 1));
+    const torch::Tensor single = net->forward_masked(x.narrow(0, i, 1), one);
+    EXPECT_TRUE(torch::allclose(batched.narrow(0, i, 1), single, 0, 1e-6)) << "particle " << i;
+  }
+}
+
+TEST(Mlp, FreshMasksDifferBetweenRows) {
+  Mlp net = make_mlp(MlpOptions(3, 1).hidden(64).dropout(0.2));
+  at::Generator g = make_generator(17);
+  const torch::Tensor x = torch::ones({50, 3});
+  const torch::Tensor y = net->forward_sampled(x, g);
+  EXPECT_GT(std::get<0>(torch::unique_dim(y, 0)).size(0), 40);
+}
+
+TEST(Mlp, SameSeedGivesIdenticalParametersAndSamples) {
+  Mlp a = make_mlp(MlpOptions(4, 2).hidden(8), 21), b = make_mlp(MlpOptions(4, 2).hidden(8), 21);
+  for (size_t i = 0; i < a->num_linear_layers(); ++i) {
+    EXPECT_TRUE(torch::equal(a->weight(i), b->weight(i)));
+    EXPECT_TRUE(torch::equal(a->bias(i), b->bias(i)));
+  }
+  at::Generator ga = make_generator(3), gb = make_generator(3);
+  const torch::Tensor x = torch::ones({20, 4});
+  EXPECT_TRUE(torch::equal(a->forward_sampled(x, ga), b->forward_sampled(x, gb)));
+  Mlp c = make_mlp(MlpOptions(4, 2).hidden(8), 22);
+  EXPECT_FALSE(torch::equal(a->weight(0), c->weight(0)));
+}
+
+TEST(Mlp, InitialisationFollowsTorchLinearBounds) {
+  Mlp net = make_mlp(MlpOptions(16, 3).hidden(64));
+  EXPECT_LE(net->weight(0).abs().max().item<double>(), 1.0 / 4.0);
+  EXPECT_LE(net->weight(1).abs().max().item<double>(), 1.0 / 8.0);
+  EXPECT_GT(net->weight(1).abs().max().item<double>(), 0.9 / 8.0);
+}
+
+struct BadMlpOption {
+  MlpOptions options;
+  const char* fragment;
+};
+
+TEST(MlpOptions, EachBadFieldIsNamedWithItsValue) {
+  const BadMlpOption cases[] = {
+      {MlpOptions(0, 1), "in = 0"},
+      {MlpOptions(3, 0), "out = 0"},
+      {MlpOptions(3, 1).hidden(0), "hidden = 0"},
+      {MlpOptions(3, 1).hidden_layers(0), "hidden_layers = 0"},
+      {MlpOptions(3, 1).dropout(1.0), "dropout = 1"},
+      {MlpOptions(3, 1).dropout(-0.1), "dropout = -0.1"},
+  };
+  for (const BadMlpOption& c : cases) {
+    try {
+      make_mlp(c.options);
+      FAIL() << "expected an error containing " << c.fragment;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(c.fragment), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Mlp, WrongInputShapesThrow) {
+  Mlp net = make_mlp(MlpOptions(4, 1).hidden(8).dropout(0.1));
+  at::Generator g = make_generator(1);
+  EXPECT_THROW(net->forward(torch::zeros({3, 5})), std::invalid_argument);
+  EXPECT_THROW(net->forward(torch::zeros({3, 4}, torch::kDouble)), std::invalid_argument);
+  // Masked pass: not [K, B, in], or masks for a different K.
+  EXPECT_THROW(net->forward_masked(torch::zeros({3, 4}), net->sample_masks(3, g)), std::invalid_argument);
+  EXPECT_THROW(net->forward_masked(torch::zeros({3, 2, 4}), net->sample_masks(4, g)), std::invalid_argument);
+  EXPECT_THROW(net->sample_masks(0, g), std::invalid_argument);
+}
+
+TEST(MeanVarOverSamples, IsTheUnbiasedSampleVariance) {
+  const torch::Tensor s = torch::tensor({{1.0f, 2.0f}, {3.0f, 2.0f}, {5.0f, 2.0f}});
+  const MeanVar mv = mean_var_over_samples(s);
+  EXPECT_TRUE(torch::allclose(mv.mean, torch::tensor({3.0f, 2.0f})));
+  EXPECT_TRUE(torch::allclose(mv.var, torch::tensor({4.0f, 0.0f})));
+  EXPECT_THROW(mean_var_over_samples(torch::ones({1, 3})), std::invalid_argument);
+}
+
+TEST(OneHotActions, EncodesAndRejectsOutOfRange) {
+  const torch::Tensor e = one_hot_actions(torch::tensor({1, 0, 1}, torch::kLong), 2);
+  EXPECT_TRUE(torch::equal(e, torch::tensor({{0.f, 1.f}, {1.f, 0.f}, {0.f, 1.f}})));
+  EXPECT_THROW(one_hot_actions(torch::tensor({2}, torch::kLong), 2), std::invalid_argument);
+  EXPECT_THROW(one_hot_actions(torch::tensor({0.5f}), 2), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ar
