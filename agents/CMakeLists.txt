@@ -1,5 +1,9 @@
-# ar::agents — agents written against ar::framework. The rollout/V-learning issue adds the
-# first one; until then this is an interface library so the layout and dependency direction exist.
-add_library(ar_agents INTERFACE)
+# ar::agents — learners written against ar::framework (the Agent interface, the rollout
+# component, the replay buffer). No rollout code lives here.
+add_library(ar_agents STATIC
+  vlearning.cpp)
 add_library(ar::agents ALIAS ar_agents)
-target_link_libraries(ar_agents INTERFACE ar::framework)
+target_include_directories(ar_agents PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_link_libraries(ar_agents PUBLIC ar::framework ar_deps)
+ar_set_warnings(ar_agents)
+ar_use_torch_pch(ar_agents)

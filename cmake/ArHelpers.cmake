@@ -25,10 +25,15 @@ endfunction()
 function(ar_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gmock GTest::gtest_main)
+  # tests/test_main.cpp: one torch/OpenBLAS thread per test process, like the mains.
+  target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} ar::framework GTest::gtest GTest::gmock)
   ar_set_warnings(${name})
   ar_use_torch_pch(${name})
+  if(NOT ARG_LABELS)
+    set(ARG_LABELS unit)
+  endif()
   gtest_discover_tests(${name}
     DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1;OMP_NUM_THREADS=1")
+    PROPERTIES LABELS "${ARG_LABELS}")
 endfunction()

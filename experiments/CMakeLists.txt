@@ -15,3 +15,6 @@ target_link_libraries(env_replay PRIVATE ar::envs_core CLI11::CLI11)
 ar_set_warnings(env_replay)
 
 ar_add_main(fit_models fit_models.cpp)
+
+ar_add_main(paper_cartpole paper_cartpole.cpp)
+target_compile_definitions(paper_cartpole PRIVATE AR_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_paper_cartpole.gp")

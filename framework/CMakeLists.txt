@@ -1,8 +1,11 @@
 # ar::framework — what every agent shares: replay, seeding, runtime settings (and, from the
 # rollout issue on, the rollout component and the training loop). Depends on envs and models.
 add_library(ar_framework STATIC
+  experiment.cpp
   io.cpp
+  loop.cpp
   replay.cpp
+  rollout.cpp
   runtime.cpp
   seeding.cpp)
 add_library(ar::framework ALIAS ar_framework)

@@ -137,10 +137,12 @@ MeanVar DynamicsModelImpl::predict_mc(const torch::Tensor& states, const torch::
     const torch::Tensor mean = predict(states, actions);
     return MeanVar{mean, torch::zeros_like(mean)};
   }
+  // Sample k uses mask k for every row: the weight-sampling form of MC dropout (paper, section
+  // 2.2). Each row still averages K independent weight draws; the rows share them.
   const auto k = samples;
   const torch::Tensor s = states.unsqueeze(0).expand({k, states.size(0), states.size(1)});
   const torch::Tensor a = actions.unsqueeze(0).expand({k, actions.size(0), actions.size(-1)});
-  return mean_var_over_samples(predict_sampled(s, a, gen));
+  return mean_var_over_samples(predict_masked(s, a, sample_masks(k, gen)));
 }
 
 torch::Tensor DynamicsModelImpl::loss(const torch::Tensor& states, const torch::Tensor& actions,
@@ -233,7 +235,10 @@ torch::Tensor ValueModelImpl::samples(const torch::Tensor& states, int64_t sampl
                                 " is invalid; expected >= 1");
   }
   if (states.dim() != 2) bad_shapes("ValueModel::samples", {states}, "states [B, D]");
-  return predict_sampled(states.unsqueeze(0).expand({samples, states.size(0), states.size(1)}), gen);
+  check_states(states, "ValueModel::samples");
+  // One mask per sample shared by all rows (weight-sampling MC dropout, as in predict_mc of f).
+  const torch::Tensor x = states.unsqueeze(0).expand({samples, states.size(0), states.size(1)});
+  return net_->forward_masked(x, net_->sample_masks(samples, gen)).squeeze(-1);
 }
 
 MeanVar ValueModelImpl::predict_mc(const torch::Tensor& states, int64_t samples, at::Generator& gen) const {

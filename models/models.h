@@ -95,7 +95,8 @@ class DynamicsModelImpl : public torch::nn::Module {
                                const DropoutMasks& masks) const;
   /// Masks for K particles (see Mlp::sample_masks).
   DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
-  /// Mean and variance of s' over K fresh-mask samples: s [B, D], a [B, A] -> {[B, D], [B, D]}.
+  /// Mean and variance of s' over K MC-dropout samples: s [B, D], a [B, A] -> {[B, D], [B, D]}.
+  /// Sample k uses dropout mask k for every row (weight-sampling form of MC dropout).
   MeanVar predict_mc(const torch::Tensor& states, const torch::Tensor& actions, int64_t samples,
                      at::Generator& gen) const;
   /// Training loss with dropout on: mean squared error between predicted and true normalized
@@ -153,7 +154,8 @@ class ValueModelImpl : public torch::nn::Module {
   torch::Tensor predict(const torch::Tensor& states) const;
   /// One MC-dropout sample with fresh masks per row: s [..., D] -> V [...].
   torch::Tensor predict_sampled(const torch::Tensor& states, at::Generator& gen) const;
-  /// K MC-dropout samples: s [B, D] -> [K, B].
+  /// K MC-dropout samples: s [B, D] -> [K, B]. Sample k uses dropout mask k for every row
+  /// (the weight-sampling form of MC dropout: K networks W^k, each applied to the whole batch).
   torch::Tensor samples(const torch::Tensor& states, int64_t samples, at::Generator& gen) const;
   /// Mean and variance over K samples: s [B, D] -> {[B], [B]}.
   MeanVar predict_mc(const torch::Tensor& states, int64_t samples, at::Generator& gen) const;

@@ -14,6 +14,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev  # unit tests
   libcli11-dev          # command-line parsing for the mains
   python3               # independent CartPole reference used by one ctest
+  gnuplot-nox           # PNG figures of the experiments (pngcairo terminal)
 )
 
 missing=()

@@ -13,8 +13,17 @@ ar_add_test(models_tests
   SOURCES models/mlp_test.cpp models/models_test.cpp
   LIBS ar::models ar::framework)
 ar_add_test(framework_tests
-  SOURCES framework/io_test.cpp framework/replay_test.cpp framework/seeding_test.cpp
+  SOURCES framework/experiment_test.cpp framework/io_test.cpp framework/loop_test.cpp framework/replay_test.cpp
+          framework/rollout_test.cpp framework/seeding_test.cpp
   LIBS ar::framework)
+ar_add_test(agents_tests
+  SOURCES agents/vlearning_test.cpp
+  LIBS ar::agents)
+# Learning checks with small fixed budgets: ctest -L slow runs only these, -LE slow skips them.
+ar_add_test(agents_slow_tests
+  SOURCES agents/vlearning_learning_test.cpp
+  LIBS ar::agents
+  LABELS slow)
 
 # env_replay against an independent transcription of Gymnasium's CartPole (tests/envs/).
 if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
@@ -26,4 +35,12 @@ if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
   add_test(NAME env_replay.rejects_bad_input
     COMMAND ${CMAKE_COMMAND} -DENV_REPLAY=$<TARGET_FILE:env_replay>
             -P ${CMAKE_CURRENT_SOURCE_DIR}/envs/env_replay_errors.cmake)
+endif()
+
+# The paper's experiment main end to end at a tiny scale: CSVs, summary and the three PNGs.
+if(AR_BUILD_EXPERIMENTS)
+  add_test(NAME paper_cartpole.smoke
+    COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:paper_cartpole> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/paper_cartpole_smoke
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/experiments/paper_cartpole_smoke.cmake)
+  set_tests_properties(paper_cartpole.smoke PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
 endif()

@@ -112,6 +112,17 @@ TEST(Mlp, BatchedMaskedPassEqualsKSeparatePasses) {
   }
 }
 
+TEST(Mlp, AnExpandedSharedInputGivesTheSameOutputsAsItsCopy) {
+  // forward_masked computes the first layer once when the K particles share an expanded input.
+  Mlp net = make_mlp(MlpOptions(4, 3).hidden(32).dropout(0.2));
+  at::Generator g = make_generator(19);
+  const torch::Tensor x = torch::randn({5, 4}, g);
+  const DropoutMasks masks = net->sample_masks(8, g);
+  const torch::Tensor shared = net->forward_masked(x.unsqueeze(0).expand({8, 5, 4}), masks);
+  const torch::Tensor copied = net->forward_masked(x.unsqueeze(0).expand({8, 5, 4}).contiguous(), masks);
+  EXPECT_TRUE(torch::allclose(shared, copied, 0, 1e-6));
+}
+
 TEST(Mlp, FreshMasksDifferBetweenRows) {
   Mlp net = make_mlp(MlpOptions(3, 1).hidden(64).dropout(0.2));
   at::Generator g = make_generator(17);

@@ -1,0 +1,173 @@
+// paper_cartpole: the paper's CartPole experiment (section 5, Figures 1 and 2). V-learning
+// (Algorithm 3) with every rollout strategy over S seeds x E episodes, runs in parallel, one
+// torch thread each. Writes per-run CSVs, aggregate.csv, summary.md and three PNG figures
+// under --out; an interrupted invocation resumes where it stopped.
+//
+//   paper_cartpole                                  # small default scale (~5 min on 2 cores)
+//   paper_cartpole --seeds 20 --episodes 200        # the paper's scale
+#include "agents/vlearning.h"
+#include "envs/registry.h"
+#include "envs/termination.h"
+#include "framework/experiment.h"
+#include "framework/io.h"
+#include "framework/runtime.h"
+#include "framework/seeding.h"
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#ifndef AR_PLOT_SCRIPT
+#define AR_PLOT_SCRIPT ""
+#endif
+
+namespace {
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"The paper's CartPole comparison of rollout strategies with V-learning (Algorithm 3)."};
+  std::string strategies_text = "none,fixed1,fixed2,fixed3,fixed5,fixed10,adaptive,adaptive-unnorm";
+  std::string env_id = "CartPole-v0", out = "runs/paper_cartpole", log_level = "info";
+  std::string plot_script = AR_PLOT_SCRIPT;
+  int64_t seeds = 2, episodes = 30, jobs = 2, first_seed = 0;
+  bool no_plots = false;
+  ar::VLearningConfig c;
+  int64_t particles = c.rollout.particles_, max_horizon = c.rollout.max_horizon_;
+  int64_t normalize_every = c.rollout.normalize_every_, normalize_samples = c.rollout.normalize_samples_;
+
+  app.add_option("--strategies", strategies_text, "comma-separated: none, fixed<H>, adaptive, adaptive-unnorm")
+      ->capture_default_str();
+  app.add_option("--seeds", seeds, "seeds per strategy (paper: 20)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--first-seed", first_seed, "seeds are first-seed .. first-seed + seeds - 1")->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--episodes", episodes, "episodes per run (paper: 200)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--env", env_id, "CartPole-v0 (200-step limit, the paper's era) or CartPole-v1 (500)")->capture_default_str();
+  app.add_option("--jobs", jobs, "runs in parallel, one torch thread each")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--out", out, "output folder")->capture_default_str();
+  app.add_option("--particles", particles, "K particles / MC samples")->capture_default_str();
+  app.add_option("--max-horizon", max_horizon, "cap of adaptive rollouts")->capture_default_str();
+  app.add_option("--normalize-every", normalize_every, "M: env steps between normalizer refreshes")->capture_default_str();
+  app.add_option("--normalize-samples", normalize_samples, "replay states for the value normalizer")->capture_default_str();
+  app.add_option("--batch", c.batch, "N real transitions per step")->capture_default_str();
+  app.add_option("--rollout-samples", c.rollout_samples, "N_rollout simulated transitions per step")->capture_default_str();
+  app.add_option("--gamma", c.gamma, "discount")->capture_default_str();
+  app.add_option("--lr", c.lr, "Adam learning rate of f, r, V")->capture_default_str();
+  app.add_option("--dropout", c.dropout, "MC-dropout probability of f and V")->capture_default_str();
+  app.add_option("--eps-start", c.eps_start, "initial epsilon")->capture_default_str();
+  app.add_option("--eps-end", c.eps_end, "final epsilon")->capture_default_str();
+  app.add_option("--eps-decay", c.eps_decay, "per-episode epsilon decay")->capture_default_str();
+  app.add_option("--capacity", c.capacity, "replay capacity")->capture_default_str();
+  app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
+  app.add_flag("--no-plots", no_plots, "skip the PNG figures");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  try {
+    ar::configure_logging(log_level);
+    ar::configure_threads(1);
+    // Validate everything before any run starts or any file is written.
+    const std::vector<std::string> strategies = split_list(strategies_text);
+    if (strategies.empty()) throw std::invalid_argument("--strategies is empty; expected e.g. none,fixed1,adaptive");
+    for (const std::string& s : strategies) {
+      ar::VLearningConfig check = c;
+      check.rollout = ar::rollout_options_from_label(s)
+                          .particles(particles)
+                          .max_horizon(max_horizon)
+                          .normalize_every(normalize_every)
+                          .normalize_samples(normalize_samples);
+      check.validate();
+    }
+    const std::string canonical_env = ar::canonical_env_id(env_id);
+    const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
+                              " episodes per strategy, " + canonical_env + ", K = " + std::to_string(particles) +
+                              ", N = " + std::to_string(c.batch) + ", N_rollout = " + std::to_string(c.rollout_samples) +
+                              ", max horizon " + std::to_string(max_horizon) + ".";
+
+    // The folder must hold runs of this configuration only (seed count and strategy list may grow).
+    std::ostringstream config;
+    config << "env " << canonical_env << "\nepisodes " << episodes << "\nparticles " << particles << "\nmax_horizon "
+           << max_horizon << "\nnormalize_every " << normalize_every << "\nnormalize_samples " << normalize_samples
+           << "\nbatch " << c.batch << "\nrollout_samples " << c.rollout_samples << "\ngamma " << c.gamma << "\nlr "
+           << c.lr << "\ndropout " << c.dropout << "\neps " << c.eps_start << " " << c.eps_end << " " << c.eps_decay
+           << "\ncapacity " << c.capacity << "\n";
+    const std::string config_path = (std::filesystem::path(out) / "config.txt").string();
+    if (std::filesystem::exists(config_path) && read_text(config_path) != config.str()) {
+      throw std::invalid_argument("--out " + out + " holds runs of a different configuration (see " + config_path +
+                                  "); choose another --out or remove it");
+    }
+    ar::write_file_atomic(config_path, config.str());
+    spdlog::info("{}", scale);
+    spdlog::info("strategies: {}; {} jobs; output {}", strategies_text, jobs, out);
+
+    std::vector<ar::RunSpec> specs;
+    for (int64_t s = 0; s < seeds; ++s) {
+      for (const std::string& strategy : strategies) specs.push_back({strategy, static_cast<uint64_t>(first_seed + s)});
+    }
+    ar::ComparisonOptions options;
+    options.out = out;
+    options.jobs = jobs;
+    options.episodes = episodes;
+
+    const auto run = [&](const ar::RunSpec& spec, const ar::EpisodeCallback& on_episode) {
+      ar::VLearningConfig config_for_run = c;
+      config_for_run.rollout = ar::rollout_options_from_label(spec.strategy)
+                                   .particles(particles)
+                                   .max_horizon(max_horizon)
+                                   .normalize_every(normalize_every)
+                                   .normalize_samples(normalize_samples);
+      std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
+      const ar::RunRngs rngs(spec.seed);
+      ar::VLearningAgent agent(config_for_run, env->observation_space(), env->action_space(),
+                               ar::termination_fn(canonical_env), rngs);
+      return ar::train(*env, agent, ar::LoopOptions().episodes(episodes).env_seed(rngs.env_seed), on_episode);
+    };
+    const std::vector<ar::RunRecord> records = ar::run_comparison(specs, options, run);
+
+    ar::write_file_atomic((std::filesystem::path(out) / "aggregate.csv").string(),
+                          ar::aggregate_csv(ar::aggregate(records, strategies)));
+    ar::write_file_atomic((std::filesystem::path(out) / "summary.md").string(),
+                          ar::summary_markdown(records, strategies, "V-learning on " + canonical_env, scale));
+    spdlog::info("wrote {}/aggregate.csv and {}/summary.md", out, out);
+    std::printf("%s", read_text((std::filesystem::path(out) / "summary.md").string()).c_str());
+
+    if (!no_plots) {
+      if (plot_script.empty() || !std::filesystem::exists(plot_script)) {
+        throw std::runtime_error("--plot-script '" + plot_script + "' does not exist; pass the path of "
+                                 "experiments/plot_paper_cartpole.gp or --no-plots");
+      }
+      const std::string cmd = "gnuplot -e \"dir='" + out + "'\" '" + plot_script + "'";
+      if (std::system(cmd.c_str()) != 0) throw std::runtime_error("plotting failed: " + cmd);
+      spdlog::info("wrote {}/fig1_left.png, fig1_right.png, fig2.png", out);
+    }
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  }
+  return 0;
+}

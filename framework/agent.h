@@ -1,0 +1,56 @@
+#pragma once
+/// \file
+/// The agent interface every learner implements, and what it reports back to the loop.
+
+#include "envs/env.h"
+
+#include <Eigen/Core>
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <string>
+
+namespace ar {
+
+/// One real environment transition, as the loop hands it to the agent.
+struct Transition {
+  Eigen::VectorXf observation;       ///< s [obs_dim]
+  Action action;                     ///< a
+  double reward = 0.0;               ///< r
+  Eigen::VectorXf next_observation;  ///< s' [obs_dim]
+  bool terminated = false;           ///< s' is terminal: no bootstrap
+  bool truncated = false;            ///< the time limit ended the episode: bootstrap
+};
+
+/// What one learning step did, for the loop's per-episode metrics. NaN means "not measured".
+struct UpdateInfo {
+  /// Whether a learning step ran (false while the replay is still warming up).
+  bool learned = false;
+  /// Mean horizon over the start states of this step's rollout (0 for no rollout).
+  double mean_horizon = std::numeric_limits<double>::quiet_NaN();
+  /// Mean of the recorded model / value error estimates over this step's rollout.
+  double mean_model_error = std::numeric_limits<double>::quiet_NaN();
+  double mean_value_error = std::numeric_limits<double>::quiet_NaN();
+  /// Simulated transitions generated (before picking N_rollout of them).
+  int64_t simulated = 0;
+};
+
+/// A learner the shared loop drives (acme's Actor, with learning folded into update()).
+/// The loop calls, per episode: begin_episode, then per step act -> env.step -> observe -> update.
+class Agent {
+ public:
+  virtual ~Agent() = default;
+  /// Name for logs ("vlearning").
+  virtual std::string name() const = 0;
+  /// Start of episode `episode` (from 0): exploration schedules step here.
+  virtual void begin_episode(int64_t episode) { (void)episode; }
+  /// The action to take at observation [obs_dim] (with exploration).
+  virtual Action act(const Eigen::VectorXf& observation) = 0;
+  /// Stores a real transition.
+  virtual void observe(const Transition& transition) = 0;
+  /// One learning step after observe().
+  virtual UpdateInfo update() = 0;
+};
+
+}  // namespace ar

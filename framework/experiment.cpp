@@ -1,0 +1,309 @@
+#include "framework/experiment.h"
+
+#include "framework/io.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace ar {
+namespace {
+
+std::string num(double v) {
+  if (std::isnan(v)) return "nan";
+  return CsvWriter::cell(v);
+}
+
+double parse_num(const std::string& s) {
+  if (s == "nan") return std::numeric_limits<double>::quiet_NaN();
+  size_t used = 0;
+  const double v = std::stod(s, &used);
+  if (used != s.size()) throw std::invalid_argument("trailing characters");
+  return v;
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) out.push_back(cell);
+  return out;
+}
+
+const char* kEpisodeHeader =
+    "episode,return,length,mean_horizon,mean_model_error,mean_value_error,wall_seconds,steps_per_s,terminated,truncated";
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes) {
+  std::string text = std::string(kEpisodeHeader) + "\n";
+  for (const EpisodeMetrics& m : episodes) {
+    text += std::to_string(m.episode) + ',' + num(m.return_) + ',' + std::to_string(m.length) + ',' +
+            num(m.mean_horizon) + ',' + num(m.mean_model_error) + ',' + num(m.mean_value_error) + ',' +
+            num(m.wall_seconds) + ',' + num(m.steps_per_second) + ',' + (m.terminated ? "1" : "0") + ',' +
+            (m.truncated ? "1" : "0") + '\n';
+  }
+  return text;
+}
+
+std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("read_episodes_csv: cannot open '" + path + "'");
+  std::string line;
+  if (!std::getline(in, line) || line != kEpisodeHeader) {
+    throw std::runtime_error("read_episodes_csv: '" + path + "' line 1 is not the expected header");
+  }
+  std::vector<EpisodeMetrics> out;
+  int64_t line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::vector<std::string> c = split(line);
+    try {
+      if (c.size() != 10) throw std::invalid_argument("expected 10 cells");
+      EpisodeMetrics m;
+      m.episode = std::stoll(c[0]);
+      m.return_ = parse_num(c[1]);
+      m.length = std::stoll(c[2]);
+      m.mean_horizon = parse_num(c[3]);
+      m.mean_model_error = parse_num(c[4]);
+      m.mean_value_error = parse_num(c[5]);
+      m.wall_seconds = parse_num(c[6]);
+      m.steps_per_second = parse_num(c[7]);
+      m.terminated = c[8] == "1";
+      m.truncated = c[9] == "1";
+      out.push_back(m);
+    } catch (const std::exception& e) {
+      throw std::runtime_error("read_episodes_csv: '" + path + "' line " + std::to_string(line_no) + " is malformed (" +
+                               e.what() + ")");
+    }
+  }
+  return out;
+}
+
+std::string run_csv_path(const std::string& out, const RunSpec& spec) {
+  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "episodes.csv").string();
+}
+
+double t_quantile_975(int64_t df) {
+  static const double kTable[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+                                  2.201,  2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+                                  2.080,  2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042};
+  if (df < 1) throw std::invalid_argument("t_quantile_975: df = " + std::to_string(df) + " is invalid; expected >= 1");
+  if (df <= 30) return kTable[df - 1];
+  if (df <= 40) return 2.021;
+  if (df <= 60) return 2.000;
+  if (df <= 100) return 1.984;
+  return 1.960;
+}
+
+MeanCi mean_ci(const std::vector<double>& values) {
+  MeanCi r;
+  double sum = 0;
+  for (double v : values) {
+    if (std::isfinite(v)) sum += v, ++r.n;
+  }
+  if (r.n == 0) return MeanCi{std::nan(""), std::nan(""), 0};
+  r.mean = sum / static_cast<double>(r.n);
+  if (r.n < 2) {
+    r.ci95 = std::nan("");
+    return r;
+  }
+  double ss = 0;
+  for (double v : values) {
+    if (std::isfinite(v)) ss += (v - r.mean) * (v - r.mean);
+  }
+  const double sd = std::sqrt(ss / static_cast<double>(r.n - 1));
+  r.ci95 = t_quantile_975(r.n - 1) * sd / std::sqrt(static_cast<double>(r.n));
+  return r;
+}
+
+std::vector<AggregateRow> aggregate(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies) {
+  std::vector<AggregateRow> rows;
+  for (const std::string& strategy : strategies) {
+    std::vector<const RunRecord*> mine;
+    size_t longest = 0;
+    for (const RunRecord& r : runs) {
+      if (r.spec.strategy == strategy) {
+        mine.push_back(&r);
+        longest = std::max(longest, r.episodes.size());
+      }
+    }
+    for (size_t e = 0; e < longest; ++e) {
+      std::vector<double> ret, len, hor, me, ve;
+      for (const RunRecord* r : mine) {
+        if (e >= r->episodes.size()) continue;
+        const EpisodeMetrics& m = r->episodes[e];
+        ret.push_back(m.return_);
+        len.push_back(static_cast<double>(m.length));
+        hor.push_back(m.mean_horizon);
+        me.push_back(m.mean_model_error);
+        ve.push_back(m.mean_value_error);
+      }
+      rows.push_back(AggregateRow{strategy, static_cast<int64_t>(e), static_cast<int64_t>(ret.size()), mean_ci(ret),
+                                  mean_ci(len), mean_ci(hor), mean_ci(me), mean_ci(ve)});
+    }
+  }
+  return rows;
+}
+
+std::string aggregate_csv(const std::vector<AggregateRow>& rows) {
+  std::string text =
+      "strategy,episode,seeds,return_mean,return_ci95,length_mean,horizon_mean,horizon_ci95,model_error_mean,"
+      "model_error_ci95,value_error_mean,value_error_ci95\n";
+  for (const AggregateRow& r : rows) {
+    text += r.strategy + ',' + std::to_string(r.episode) + ',' + std::to_string(r.seeds) + ',' + num(r.ret.mean) + ',' +
+            num(r.ret.ci95) + ',' + num(r.length.mean) + ',' + num(r.horizon.mean) + ',' + num(r.horizon.ci95) + ',' +
+            num(r.model_error.mean) + ',' + num(r.model_error.ci95) + ',' + num(r.value_error.mean) + ',' +
+            num(r.value_error.ci95) + '\n';
+  }
+  return text;
+}
+
+std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies,
+                             const std::string& title, const std::string& scale) {
+  auto fmt = [](double v, int digits) {
+    if (std::isnan(v)) return std::string("n/a");
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+    return std::string(buf);
+  };
+  std::string md = "# " + title + "\n\n" + scale + "\n\n";
+  md += "| strategy | runs | mean return (all episodes) | mean return (last 20%) | mean horizon | env steps/s | wall s |\n";
+  md += "|---|---|---|---|---|---|---|\n";
+  for (const std::string& s : strategies) {
+    std::vector<double> all, last, horizon, sps;
+    double wall = 0;
+    int64_t n = 0;
+    for (const RunRecord& r : runs) {
+      if (r.spec.strategy != s || r.episodes.empty()) continue;
+      ++n;
+      const size_t e = r.episodes.size();
+      const size_t tail = std::max<size_t>(1, e / 5);
+      double sum = 0, sum_last = 0, steps = 0, secs = 0;
+      std::vector<double> h;
+      for (size_t i = 0; i < e; ++i) {
+        const EpisodeMetrics& m = r.episodes[i];
+        sum += m.return_;
+        if (i >= e - tail) sum_last += m.return_;
+        steps += static_cast<double>(m.length);
+        secs += m.wall_seconds;
+        h.push_back(m.mean_horizon);
+      }
+      all.push_back(sum / static_cast<double>(e));
+      last.push_back(sum_last / static_cast<double>(tail));
+      horizon.push_back(mean_ci(h).mean);
+      sps.push_back(secs > 0 ? steps / secs : std::nan(""));
+      wall += secs;
+    }
+    if (n == 0) continue;
+    const MeanCi a = mean_ci(all), l = mean_ci(last), h = mean_ci(horizon);
+    md += "| " + s + " | " + std::to_string(n) + " | " + fmt(a.mean, 1) + " ± " + fmt(a.ci95, 1) + " | " +
+          fmt(l.mean, 1) + " ± " + fmt(l.ci95, 1) + " | " + fmt(h.mean, 2) + " | " + fmt(median(sps), 1) + " | " +
+          fmt(wall, 0) + " |\n";
+  }
+  md += "\n± is the 95% confidence interval across seeds (Student t). Mean horizon: simulated transitions kept per "
+        "start state, averaged over learning steps. env steps/s: median over runs, learning included.\n";
+  return md;
+}
+
+std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
+                                      const RunFunction& run) {
+  if (options.jobs < 1) throw std::invalid_argument("run_comparison: jobs = " + std::to_string(options.jobs) + " is invalid; expected >= 1");
+  std::vector<RunRecord> records(specs.size());
+  std::vector<size_t> todo;
+  for (size_t i = 0; i < specs.size(); ++i) {
+    records[i].spec = specs[i];
+    const std::string path = run_csv_path(options.out, specs[i]);
+    if (std::filesystem::exists(path)) {
+      std::vector<EpisodeMetrics> done = read_episodes_csv(path);
+      if (static_cast<int64_t>(done.size()) == options.episodes) {
+        records[i].episodes = std::move(done);
+        records[i].resumed = true;
+        continue;
+      }
+      spdlog::info("{} has {} of {} episodes: running it again", path, done.size(), options.episodes);
+    }
+    todo.push_back(i);
+  }
+  if (todo.size() < specs.size()) {
+    spdlog::info("resuming: {} of {} runs already complete in {}", specs.size() - todo.size(), specs.size(), options.out);
+  }
+
+  using clock = std::chrono::steady_clock;
+  const auto start = clock::now();
+  std::atomic<size_t> next{0}, runs_done{0};
+  std::atomic<int64_t> episodes_done{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::mutex mu;
+  std::condition_variable cv;
+  const int64_t total_episodes = static_cast<int64_t>(todo.size()) * options.episodes;
+
+  auto progress = [&] {
+    const double elapsed = std::chrono::duration<double>(clock::now() - start).count();
+    const int64_t e = episodes_done.load();
+    const double eta = e > 0 ? elapsed * static_cast<double>(total_episodes - e) / static_cast<double>(e) : std::nan("");
+    spdlog::info("progress: runs {}/{}, episodes {}/{}, elapsed {:.0f} s, ETA {:.0f} s (by episodes done)",
+                 runs_done.load(), todo.size(), e, total_episodes, elapsed, eta);
+  };
+
+  auto worker = [&] {
+    while (!failed) {
+      const size_t slot = next.fetch_add(1);
+      if (slot >= todo.size()) return;
+      RunRecord& rec = records[todo[slot]];
+      try {
+        rec.episodes = run(rec.spec, [&](const EpisodeMetrics&) {
+          ++episodes_done;
+          return !failed.load();
+        });
+        if (failed) return;
+        write_file_atomic(run_csv_path(options.out, rec.spec), episodes_csv(rec.episodes));
+        ++runs_done;
+        spdlog::info("done: {} seed {} ({} episodes)", rec.spec.strategy, rec.spec.seed, rec.episodes.size());
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!error) error = std::current_exception();
+        failed = true;
+      }
+      cv.notify_all();
+    }
+  };
+
+  std::vector<std::thread> threads;
+  const int64_t n_threads = std::min<int64_t>(options.jobs, static_cast<int64_t>(todo.size()));
+  for (int64_t i = 0; i < n_threads; ++i) threads.emplace_back(worker);
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    while (runs_done.load() < todo.size() && !failed) {
+      cv.wait_for(lock, std::chrono::duration<double>(options.progress_seconds));
+      if (runs_done.load() < todo.size() && !failed) progress();
+    }
+  }
+  for (std::thread& t : threads) t.join();
+  if (error) std::rethrow_exception(error);
+  if (!todo.empty()) progress();
+  return records;
+}
+
+}  // namespace ar

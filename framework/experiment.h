@@ -1,0 +1,89 @@
+#pragma once
+/// \file
+/// Running a comparison of strategies over seeds: parallel runs, per-run CSV files that make a
+/// stopped experiment resumable, aggregation across seeds with 95% confidence intervals, and a
+/// markdown summary. Agent-agnostic: the caller supplies the function that performs one run.
+
+#include "framework/loop.h"
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace ar {
+
+/// One run of a comparison.
+struct RunSpec {
+  std::string strategy;  ///< label, e.g. "fixed3" (also the folder name)
+  uint64_t seed = 0;
+};
+
+/// A finished run.
+struct RunRecord {
+  RunSpec spec;
+  std::vector<EpisodeMetrics> episodes;
+  /// Whether the record was loaded from an earlier invocation's CSV instead of run now.
+  bool resumed = false;
+};
+
+/// Per-run CSV: episode,return,length,mean_horizon,mean_model_error,mean_value_error,
+/// wall_seconds,steps_per_s,terminated,truncated (NaN written as "nan").
+std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes);
+/// Parses what episodes_csv wrote. Throws std::runtime_error naming the path and line on a
+/// malformed file, and when the file does not exist.
+std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path);
+
+/// `<out>/<strategy>/seed_<seed>/episodes.csv`.
+std::string run_csv_path(const std::string& out, const RunSpec& spec);
+
+/// Two-sided 95% Student-t quantile for `df` degrees of freedom (df >= 1; 1.96 beyond 100).
+double t_quantile_975(int64_t df);
+
+/// Mean and 95% CI half-width (t-based) of the finite values; ci is NaN for fewer than 2.
+struct MeanCi {
+  double mean = 0.0, ci95 = 0.0;
+  int64_t n = 0;
+};
+MeanCi mean_ci(const std::vector<double>& values);
+
+/// Per strategy and episode, across seeds.
+struct AggregateRow {
+  std::string strategy;
+  int64_t episode = 0;
+  int64_t seeds = 0;
+  MeanCi ret, length, horizon, model_error, value_error;
+};
+/// Rows ordered by `strategies` then episode; an episode appears while at least one run has it.
+std::vector<AggregateRow> aggregate(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies);
+/// CSV: strategy,episode,seeds,return_mean,return_ci95,length_mean,horizon_mean,horizon_ci95,
+/// model_error_mean,model_error_ci95,value_error_mean,value_error_ci95.
+std::string aggregate_csv(const std::vector<AggregateRow>& rows);
+
+/// Markdown table per strategy: runs, mean return over all episodes (mean over seeds of each
+/// run's mean, with 95% CI), the same over the last 20% of episodes, mean horizon, env steps/s
+/// (median over runs), wall time. `title` and `scale` head the file.
+std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies,
+                             const std::string& title, const std::string& scale);
+
+/// Options for run_comparison.
+struct ComparisonOptions {
+  std::string out;  ///< output folder
+  int64_t jobs = 2;  ///< runs in parallel (one thread each)
+  /// Expected episodes per run: a CSV with this many rows counts as done and is reused.
+  int64_t episodes = 0;
+  double progress_seconds = 15.0;  ///< period of the progress log line
+};
+
+/// Performs one run; `on_episode` must be called after each episode (progress counting).
+using RunFunction = std::function<std::vector<EpisodeMetrics>(const RunSpec&, const EpisodeCallback& on_episode)>;
+
+/// Runs every spec not already complete on disk, `jobs` at a time, writing each run's CSV
+/// atomically when it finishes, and logs a progress line (runs done, episodes, ETA). Returns the
+/// records in the order of `specs`. An exception in a run stops the others after their current
+/// run and is rethrown; completed runs' files stay on disk.
+std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
+                                      const RunFunction& run);
+
+}  // namespace ar

@@ -1,0 +1,284 @@
+#include "framework/rollout.h"
+
+#include "framework/replay.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+namespace ar {
+namespace {
+
+constexpr double kVarianceFloor = 1e-8;
+
+template <typename T>
+[[noreturn]] void fail(const char* owner, const char* field, const T& value, const char* expected) {
+  std::ostringstream os;
+  os << owner << ": " << field << " = " << value << " is invalid; expected " << expected;
+  throw std::invalid_argument(os.str());
+}
+
+}  // namespace
+
+void RolloutModels::validate() const {
+  const char* missing = !policy          ? "policy"
+                        : !encode_action ? "encode_action"
+                        : !sample_masks  ? "sample_masks"
+                        : !dynamics      ? "dynamics"
+                        : !reward        ? "reward"
+                        : !value_samples ? "value_samples"
+                        : !terminal      ? "terminal"
+                                         : nullptr;
+  if (missing != nullptr) {
+    throw std::invalid_argument(std::string("RolloutModels: callback '") + missing + "' is not set");
+  }
+}
+
+RolloutModels model_callbacks(const DynamicsModel& f, const RewardModel& r, int64_t discrete_actions) {
+  RolloutModels m;
+  if (discrete_actions > 0) {
+    m.encode_action = [discrete_actions](const torch::Tensor& a) { return one_hot_actions(a, discrete_actions); };
+  } else {
+    m.encode_action = [](const torch::Tensor& a) { return a.to(torch::kFloat32); };
+  }
+  m.sample_masks = [f](int64_t k, at::Generator& gen) { return f->sample_masks(k, gen); };
+  m.dynamics = [f](const torch::Tensor& p, const torch::Tensor& a, const DropoutMasks& masks) {
+    return f->predict_masked(p, a, masks);
+  };
+  m.reward = [r](const torch::Tensor& s, const torch::Tensor& a, const torch::Tensor& s2) { return r->predict(s, a, s2); };
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+ReplayNormalization::ReplayNormalization(int64_t every, int64_t sample_size) : every_(every), sample_size_(sample_size) {
+  if (every < 1) fail("ReplayNormalization", "every", every, ">= 1");
+  if (sample_size < 2) fail("ReplayNormalization", "sample_size", sample_size, ">= 2");
+}
+
+torch::Tensor ReplayNormalization::model(const torch::Tensor& var) const {
+  return state_var_.defined() ? var / state_var_ : var;
+}
+
+torch::Tensor ReplayNormalization::value(const torch::Tensor& var) const { return var / value_var_; }
+
+void ReplayNormalization::set(const torch::Tensor& state_var, double value_var) {
+  state_var_ = state_var.to(torch::kFloat32).clamp_min(kVarianceFloor);
+  value_var_ = std::max(value_var, kVarianceFloor);
+}
+
+void ReplayNormalization::on_env_step(int64_t env_step, const ReplayBuffer& replay,
+                                      const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
+                                      int64_t particles, at::Generator& gen) {
+  if (replay.size() < 2) return;
+  if (refreshes_ > 0 && env_step - last_refresh_step_ < every_) return;
+  torch::NoGradGuard no_grad;
+  // Paper, section 3.2: f's error over the variance of all replay states; V's error over the
+  // variance of E[V(s)] on states sampled from replay.
+  const torch::Tensor states = replay.sample_states(sample_size_, gen);
+  const torch::Tensor expected_v = value_samples(states, particles).mean(0);
+  set(replay.state_variance(), torch::var(expected_v, /*unbiased=*/false).item<double>());
+  ++refreshes_;
+  last_refresh_step_ = env_step;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+FixedHorizon::FixedHorizon(int64_t h) : h_(h) {
+  if (h < 0) fail("FixedHorizon", "h", h, ">= 0");
+}
+
+torch::Tensor FixedHorizon::should_stop(const RolloutStepStats& stats, const VarianceNormalizer&) const {
+  return torch::zeros({stats.model_var.size(0)}, torch::kBool);
+}
+
+AdaptiveHorizon::AdaptiveHorizon(int64_t max_horizon) : max_(max_horizon) {
+  if (max_horizon < 1) fail("AdaptiveHorizon", "max_horizon", max_horizon, ">= 1");
+}
+
+torch::Tensor AdaptiveHorizon::should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm) const {
+  if (!stats.value_var.defined()) {
+    throw std::logic_error("AdaptiveHorizon::should_stop: the value variance was not computed");
+  }
+  return norm.model(stats.model_var).gt(norm.value(stats.value_var).unsqueeze(1)).any(1);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void RolloutOptions::validate() const {
+  if (strategy_ == RolloutStrategy::kFixed && horizon_ < 1) fail("RolloutOptions", "horizon", horizon_, ">= 1 for the fixed strategy");
+  if (max_horizon_ < 1) fail("RolloutOptions", "max_horizon", max_horizon_, ">= 1");
+  if (normalization_ != "replay" && normalization_ != "none") {
+    fail("RolloutOptions", "normalization", "'" + normalization_ + "'", "'replay' or 'none'");
+  }
+  if (normalize_every_ < 1) fail("RolloutOptions", "normalize_every", normalize_every_, ">= 1");
+  if (normalize_samples_ < 2) fail("RolloutOptions", "normalize_samples", normalize_samples_, ">= 2");
+  if (particles_ < 2) fail("RolloutOptions", "particles", particles_, ">= 2 (a variance needs two particles)");
+}
+
+std::string RolloutOptions::label() const {
+  switch (strategy_) {
+    case RolloutStrategy::kNone:
+      return "none";
+    case RolloutStrategy::kFixed:
+      return "fixed" + std::to_string(horizon_);
+    case RolloutStrategy::kAdaptive:
+      return normalization_ == "none" ? "adaptive-unnorm" : "adaptive";
+  }
+  return "?";
+}
+
+RolloutOptions rollout_options_from_label(const std::string& label) {
+  RolloutOptions o;
+  if (label == "none") return o.strategy(RolloutStrategy::kNone);
+  if (label == "adaptive") return o.strategy(RolloutStrategy::kAdaptive).normalization("replay");
+  if (label == "adaptive-unnorm") return o.strategy(RolloutStrategy::kAdaptive).normalization("none");
+  if (label.rfind("fixed", 0) == 0 && label.size() > 5) {
+    const std::string digits = label.substr(5);
+    if (digits.find_first_not_of("0123456789") == std::string::npos && digits.size() <= 6) {
+      const int64_t h = std::stoll(digits);
+      if (h >= 1) return o.strategy(RolloutStrategy::kFixed).horizon(h);
+    }
+  }
+  throw std::invalid_argument("rollout strategy '" + label +
+                              "' is invalid; expected none, fixed<H> with H >= 1 (e.g. fixed3), adaptive or "
+                              "adaptive-unnorm");
+}
+
+// ---------------------------------------------------------------------------------------------
+
+Rollout::Rollout(RolloutOptions options) : options_((options.validate(), std::move(options))) {
+  switch (options_.strategy_) {
+    case RolloutStrategy::kNone:
+      rule_ = std::make_unique<FixedHorizon>(0);
+      break;
+    case RolloutStrategy::kFixed:
+      rule_ = std::make_unique<FixedHorizon>(options_.horizon_);
+      break;
+    case RolloutStrategy::kAdaptive:
+      rule_ = std::make_unique<AdaptiveHorizon>(options_.max_horizon_);
+      break;
+  }
+  if (options_.normalization_ == "replay") {
+    norm_ = std::make_unique<ReplayNormalization>(options_.normalize_every_, options_.normalize_samples_);
+  } else {
+    norm_ = std::make_unique<NoNormalization>();
+  }
+}
+
+Rollout::Rollout(RolloutOptions options, std::unique_ptr<HorizonRule> rule, std::unique_ptr<VarianceNormalizer> norm)
+    : options_((options.validate(), std::move(options))), rule_(std::move(rule)), norm_(std::move(norm)) {
+  if (!rule_ || !norm_) throw std::invalid_argument("Rollout: the horizon rule and the normalizer must be set");
+}
+
+void Rollout::on_env_step(int64_t env_step, const ReplayBuffer& replay, const RolloutModels& models,
+                          at::Generator& gen) {
+  // Only a rollout that looks at value variances needs fresh normalizers.
+  if (rule_->max_horizon() == 0 || !(rule_->needs_value_variance() || options_.record_errors_)) return;
+  norm_->on_env_step(env_step, replay, models.value_samples, options_.particles_, gen);
+}
+
+RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tensor& active, const RolloutModels& models,
+                           at::Generator& gen) const {
+  torch::NoGradGuard no_grad;
+  models.validate();
+  if (start_states.dim() != 2 || start_states.scalar_type() != torch::kFloat32 ||
+      (active.defined() && (active.dim() != 1 || active.size(0) != start_states.size(0) ||
+                            active.scalar_type() != torch::kBool))) {
+    std::ostringstream os;
+    os << "Rollout::run: start_states " << start_states.sizes() << " " << start_states.dtype() << " and active "
+       << (active.defined() ? active.sizes() : torch::IntArrayRef{}) << " are invalid; expected float32 [B, D] and "
+       << "bool [B] (or undefined)";
+    throw std::invalid_argument(os.str());
+  }
+  const int64_t b = start_states.size(0), d = start_states.size(1), k = options_.particles_;
+  const int64_t max_h = rule_->max_horizon();
+  const bool need_value = rule_->needs_value_variance() || options_.record_errors_;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+
+  RolloutResult res;
+  res.horizon = torch::zeros({b}, torch::kLong);
+  torch::Tensor model_err = torch::full({max_h, b}, nan);
+  torch::Tensor value_err = torch::full({max_h, b}, nan);
+  std::vector<torch::Tensor> s_parts, a_parts, r_parts, s2_parts, term_parts, idx_parts, step_parts;
+  torch::Tensor action_template;
+  int64_t steps_run = 0;
+
+  if (max_h > 0 && b > 0) {
+    const DropoutMasks masks = models.sample_masks(k, gen);
+    torch::Tensor particles = start_states.unsqueeze(0).expand({k, b, d}).clone();  // [K, B, D]
+    torch::Tensor mean = start_states.clone();                                       // [B, D]
+    torch::Tensor alive = active.defined() ? active.clone() : torch::ones({b}, torch::kBool);
+    for (int64_t t = 0; t < max_h; ++t) {
+      const torch::Tensor idx = alive.nonzero().squeeze(1);  // rows still rolling out, [n]
+      if (idx.size(0) == 0) break;
+      steps_run = t + 1;
+      const torch::Tensor s_t = mean.index_select(0, idx);
+      const torch::Tensor p_t = particles.index_select(1, idx);
+      const torch::Tensor a_t = models.policy(s_t);
+      const torch::Tensor a_enc = models.encode_action(a_t);
+      const torch::Tensor out = models.dynamics(p_t, a_enc, masks);  // [K, n, D]
+      auto [var, mu] = torch::var_mean(out, /*dim=*/0, /*unbiased=*/true, /*keepdim=*/false);
+
+      RolloutStepStats stats{t, var, torch::Tensor()};
+      if (need_value) {
+        stats.value_var = torch::var(models.value_samples(mu, k), /*dim=*/0, /*unbiased=*/true);
+        model_err[t].index_copy_(0, idx, norm_->model(var).amax(1).to(torch::kFloat32));
+        value_err[t].index_copy_(0, idx, norm_->value(stats.value_var).to(torch::kFloat32));
+      }
+      const torch::Tensor keep = rule_->should_stop(stats, *norm_).logical_not();
+      const torch::Tensor r_t = models.reward(s_t, a_enc, mu);
+      const torch::Tensor term = models.terminal(mu);
+
+      // The transition whose stop test fires is not kept (Algorithm 2, lines 15-19).
+      const torch::Tensor kept = keep.nonzero().squeeze(1);
+      if (kept.size(0) > 0) {
+        s_parts.push_back(s_t.index_select(0, kept));
+        a_parts.push_back(a_t.index_select(0, kept));
+        r_parts.push_back(r_t.index_select(0, kept));
+        s2_parts.push_back(mu.index_select(0, kept));
+        term_parts.push_back(term.index_select(0, kept));
+        idx_parts.push_back(idx.index_select(0, kept));
+        step_parts.push_back(torch::full({kept.size(0)}, t, torch::kLong));
+      }
+      if (!action_template.defined()) action_template = a_t.narrow(0, 0, 0);
+      res.horizon.index_add_(0, idx, keep.to(torch::kLong));
+
+      if (options_.resample_) {
+        // Noise for all B rows, then the active ones: row b's draws do not depend on the others.
+        const torch::Tensor noise = torch::randn({k, b, d}, gen).index_select(1, idx);
+        particles.index_copy_(1, idx, mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise);
+      } else {
+        particles.index_copy_(1, idx, out);
+      }
+      mean.index_copy_(0, idx, mu);
+      alive.index_copy_(0, idx, keep.logical_and(term.logical_not()));
+    }
+  }
+
+  res.model_error = model_err.narrow(0, 0, steps_run);
+  res.value_error = value_err.narrow(0, 0, steps_run);
+  if (s_parts.empty()) {
+    res.states = torch::zeros({0, d});
+    res.actions = action_template.defined() ? action_template : torch::zeros({0}, torch::kLong);
+    res.rewards = torch::zeros({0});
+    res.next_states = torch::zeros({0, d});
+    res.terminal = torch::zeros({0}, torch::kBool);
+    res.start_index = torch::zeros({0}, torch::kLong);
+    res.step = torch::zeros({0}, torch::kLong);
+  } else {
+    res.states = torch::cat(s_parts);
+    res.actions = torch::cat(a_parts);
+    res.rewards = torch::cat(r_parts);
+    res.next_states = torch::cat(s2_parts);
+    res.terminal = torch::cat(term_parts);
+    res.start_index = torch::cat(idx_parts);
+    res.step = torch::cat(step_parts);
+  }
+  return res;
+}
+
+}  // namespace ar

@@ -1,0 +1,267 @@
+#pragma once
+/// \file
+/// The rollout component shared by every agent: the paper's Algorithm 2 (adaptive rollout with
+/// MC-dropout particles) and its baselines (no rollout, fixed horizon H), as one batched
+/// computation over B start states and K particles. It knows nothing of agents: an agent plugs
+/// in its policy and its value-uncertainty function as callbacks.
+
+#include "envs/termination.h"
+#include "models/mlp.h"
+#include "models/models.h"
+
+#include <ATen/core/Generator.h>
+#include <torch/types.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace ar {
+
+class ReplayBuffer;
+
+// ---------------------------------------------------------------------------------------------
+// What the rollout calls
+
+/// The models and callbacks one rollout uses. All callbacks run under NoGradGuard.
+struct RolloutModels {
+  /// Policy at the mean state: states [n, D] -> actions as the replay stores them
+  /// ([n] int64 for discrete spaces, [n, A] float for continuous ones).
+  std::function<torch::Tensor(const torch::Tensor&)> policy;
+  /// Actions as returned by `policy` -> model inputs [n, A_enc] float (one-hot for discrete).
+  std::function<torch::Tensor(const torch::Tensor&)> encode_action;
+  /// One dropout mask per particle, fixed for the whole rollout (Algorithm 2, lines 2-4).
+  std::function<DropoutMasks(int64_t particles, at::Generator& gen)> sample_masks;
+  /// Particles [K, n, D], encoded actions [n, A_enc], masks -> next particles [K, n, D];
+  /// particle k uses mask k for all its rows.
+  std::function<torch::Tensor(const torch::Tensor&, const torch::Tensor&, const DropoutMasks&)> dynamics;
+  /// r(s, a, s'): states [n, D], encoded actions [n, A_enc], next states [n, D] -> rewards [n].
+  std::function<torch::Tensor(const torch::Tensor&, const torch::Tensor&, const torch::Tensor&)> reward;
+  /// Value uncertainty: states [n, D], K -> K value samples [K, n] (MC dropout).
+  std::function<torch::Tensor(const torch::Tensor&, int64_t)> value_samples;
+  /// Batched termination function of the env: [n, D] -> [n] bool.
+  TerminationFn terminal;
+
+  /// Throws std::invalid_argument naming the first callback that is missing.
+  void validate() const;
+};
+
+/// Fills the model half of RolloutModels from the paper's f and r: encode_action (one-hot when
+/// `discrete_actions` > 0, identity for continuous actions), sample_masks and dynamics (f with
+/// fixed per-particle masks) and reward (deterministic r). The agent adds policy and
+/// value_samples; the caller sets terminal. The models are shared, not copied.
+RolloutModels model_callbacks(const DynamicsModel& f, const RewardModel& r, int64_t discrete_actions);
+
+// ---------------------------------------------------------------------------------------------
+// Pluggable pieces: the variance normalizer and the horizon rule
+
+/// Brings model and value variances to a common scale before the stop test (section 3.2).
+class VarianceNormalizer {
+ public:
+  virtual ~VarianceNormalizer() = default;
+  /// Short name for logs and file names ("none", "replay").
+  virtual std::string name() const = 0;
+  /// Model variance [n, D] -> normalized [n, D].
+  virtual torch::Tensor model(const torch::Tensor& var) const = 0;
+  /// Value variance [n] -> normalized [n].
+  virtual torch::Tensor value(const torch::Tensor& var) const = 0;
+  /// Called by the agent after every environment step (env_step counts from 1); a normalizer
+  /// that depends on data refreshes itself here. `value_samples` is RolloutModels::value_samples.
+  virtual void on_env_step(int64_t env_step, const ReplayBuffer& replay,
+                           const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
+                           int64_t particles, at::Generator& gen) {
+    (void)env_step, (void)replay, (void)value_samples, (void)particles, (void)gen;
+  }
+};
+
+/// Raw variances: the paper's failing variant ("adaptive without normalization").
+class NoNormalization final : public VarianceNormalizer {
+ public:
+  std::string name() const override { return "none"; }
+  torch::Tensor model(const torch::Tensor& var) const override { return var; }
+  torch::Tensor value(const torch::Tensor& var) const override { return var; }
+};
+
+/// The paper's scheme: model variance / per-dimension variance of the replay states; value
+/// variance / variance of E[V(s)] over `sample_size` states drawn from replay. Both refreshed on
+/// the first call and then every `every` environment steps. Until the first refresh both
+/// divisors are 1. A small floor (1e-8) keeps a constant dimension from dividing by zero.
+class ReplayNormalization final : public VarianceNormalizer {
+ public:
+  /// every >= 1, sample_size >= 2; else std::invalid_argument naming the field.
+  ReplayNormalization(int64_t every, int64_t sample_size);
+  std::string name() const override { return "replay"; }
+  torch::Tensor model(const torch::Tensor& var) const override;
+  torch::Tensor value(const torch::Tensor& var) const override;
+  void on_env_step(int64_t env_step, const ReplayBuffer& replay,
+                   const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
+                   int64_t particles, at::Generator& gen) override;
+  /// Sets the divisors directly: state variance [D], value variance (scalar). For tests and for
+  /// callers with their own statistics.
+  void set(const torch::Tensor& state_var, double value_var);
+  const torch::Tensor& state_variance() const { return state_var_; }
+  double value_variance() const { return value_var_; }
+  int64_t refreshes() const { return refreshes_; }
+
+ private:
+  int64_t every_, sample_size_;
+  torch::Tensor state_var_;  // undefined until the first refresh (acts as 1)
+  double value_var_ = 1.0;
+  int64_t refreshes_ = 0;
+  int64_t last_refresh_step_ = 0;
+};
+
+/// What a horizon rule sees at one rollout step, for the n rows still active.
+struct RolloutStepStats {
+  /// Step index t, from 0 (the transition from s_t to s_{t+1}).
+  int64_t step = 0;
+  /// Variance of f over the K particles, [n, D].
+  torch::Tensor model_var;
+  /// Variance of the K value samples at s_{t+1}, [n]; undefined when the rule does not need it.
+  torch::Tensor value_var;
+};
+
+/// Decides how far each trajectory goes.
+class HorizonRule {
+ public:
+  virtual ~HorizonRule() = default;
+  /// Short name for logs and file names ("none", "fixed5", "adaptive").
+  virtual std::string name() const = 0;
+  /// No trajectory is longer than this (0: no rollout at all).
+  virtual int64_t max_horizon() const = 0;
+  /// Whether should_stop reads `value_var` (the rollout then samples V at every step).
+  virtual bool needs_value_variance() const = 0;
+  /// Per active row: stop before keeping this step's transition? [n] bool.
+  virtual torch::Tensor should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm) const = 0;
+};
+
+/// Exactly H steps (or fewer if a predicted terminal state comes first). H = 0 is "no rollout".
+class FixedHorizon final : public HorizonRule {
+ public:
+  /// h >= 0, else std::invalid_argument.
+  explicit FixedHorizon(int64_t h);
+  std::string name() const override { return h_ == 0 ? "none" : "fixed" + std::to_string(h_); }
+  int64_t max_horizon() const override { return h_; }
+  bool needs_value_variance() const override { return false; }
+  torch::Tensor should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm) const override;
+
+ private:
+  int64_t h_;
+};
+
+/// Algorithm 2, line 15: stop when any(normalized model var > normalized value var), capped at
+/// `max_horizon` steps.
+class AdaptiveHorizon final : public HorizonRule {
+ public:
+  /// max_horizon >= 1, else std::invalid_argument.
+  explicit AdaptiveHorizon(int64_t max_horizon);
+  std::string name() const override { return "adaptive"; }
+  int64_t max_horizon() const override { return max_; }
+  bool needs_value_variance() const override { return true; }
+  torch::Tensor should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm) const override;
+
+ private:
+  int64_t max_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Options, result, and the rollout itself
+
+/// Rollout strategies the experiments compare.
+enum class RolloutStrategy { kNone, kFixed, kAdaptive };
+
+/// Options for Rollout.
+/// Example: `Rollout r(RolloutOptions().strategy(RolloutStrategy::kAdaptive).normalization("replay"));`
+struct RolloutOptions {
+  /// Default: kNone (the paper's best strategy on CartPole).
+  RolloutStrategy strategy_ = RolloutStrategy::kNone;
+  /// H for kFixed. Default: 1.
+  int64_t horizon_ = 1;
+  /// Cap for kAdaptive. Default: 20 (paper, Figure 2).
+  int64_t max_horizon_ = 20;
+  /// kAdaptive normalizer: "replay" (the paper's scheme, default) or "none" (raw variances).
+  std::string normalization_ = "replay";
+  /// Replay normalizer refresh period M in environment steps. Default: 100.
+  int64_t normalize_every_ = 100;
+  /// Replay states sampled for the value-variance normalizer. Default: 256.
+  int64_t normalize_samples_ = 256;
+  /// K: particles and value samples per step. Default: 10.
+  int64_t particles_ = 10;
+  /// Resample particles from N(mean, var) after each step (Algorithm 2, line 20). Default: true.
+  /// false lets every particle continue on its own trajectory (for tests and ablations).
+  bool resample_ = true;
+  /// Record the model/value error estimates at every step even when the rule does not need the
+  /// value variance (fixed H). Costs one K-sample V evaluation per step. Default: false.
+  bool record_errors_ = false;
+
+  RolloutOptions& strategy(RolloutStrategy v) { strategy_ = v; return *this; }
+  RolloutOptions& horizon(int64_t v) { horizon_ = v; return *this; }
+  RolloutOptions& max_horizon(int64_t v) { max_horizon_ = v; return *this; }
+  RolloutOptions& normalization(std::string v) { normalization_ = std::move(v); return *this; }
+  RolloutOptions& normalize_every(int64_t v) { normalize_every_ = v; return *this; }
+  RolloutOptions& normalize_samples(int64_t v) { normalize_samples_ = v; return *this; }
+  RolloutOptions& particles(int64_t v) { particles_ = v; return *this; }
+  RolloutOptions& resample(bool v) { resample_ = v; return *this; }
+  RolloutOptions& record_errors(bool v) { record_errors_ = v; return *this; }
+  /// Throws std::invalid_argument naming the field and its value.
+  void validate() const;
+  /// Label used in file names and tables: "none", "fixed3", "adaptive", "adaptive-unnorm".
+  std::string label() const;
+};
+
+/// Parses a strategy label as printed by RolloutOptions::label() ("none", "fixed<H>",
+/// "adaptive", "adaptive-unnorm") into options (other fields default). Throws
+/// std::invalid_argument naming the label and the accepted forms.
+RolloutOptions rollout_options_from_label(const std::string& label);
+
+/// Simulated transitions and the per-start-state record of one rollout. M = transitions kept,
+/// B = start states, T = steps run (<= max horizon).
+struct RolloutResult {
+  torch::Tensor states;       ///< [M, D] s_t (mean state)
+  torch::Tensor actions;      ///< [M] int64 or [M, A] float, as the policy returned them
+  torch::Tensor rewards;      ///< [M] r(s_t, a_t, s_{t+1})
+  torch::Tensor next_states;  ///< [M, D] s_{t+1} = mean of the K particles
+  torch::Tensor terminal;     ///< [M] bool: s_{t+1} is a predicted terminal state
+  torch::Tensor start_index;  ///< [M] int64: the start state (row of the input) it came from
+  torch::Tensor step;         ///< [M] int64: t
+  /// [B] int64: transitions kept per start state (0 for a start state that was inactive).
+  torch::Tensor horizon;
+  /// [T, B] normalized model error max_d(norm(var_f)) at step t; NaN where not evaluated.
+  torch::Tensor model_error;
+  /// [T, B] normalized value error norm(var_V(s_{t+1})); NaN where not evaluated.
+  torch::Tensor value_error;
+  int64_t size() const { return states.defined() ? states.size(0) : 0; }
+};
+
+/// The rollout component: a horizon rule, a variance normalizer and options. One per agent.
+class Rollout {
+ public:
+  /// Builds the rule and normalizer the options name. Throws on invalid options.
+  explicit Rollout(RolloutOptions options);
+  /// Plug in any rule and normalizer (later rules: MBPO schedules, percentile thresholds...).
+  Rollout(RolloutOptions options, std::unique_ptr<HorizonRule> rule, std::unique_ptr<VarianceNormalizer> norm);
+
+  /// Algorithm 2 for B start states at once. start_states [B, D]; `active` [B] bool (rows that
+  /// roll out; e.g. false where the real transition was terminal) or undefined for all rows.
+  /// Masks: one per particle, shared by the B start states (see docs/architecture.md).
+  /// Particle noise is drawn for all B rows at every step, so a row's trajectory does not
+  /// depend on when the other rows stop. Runs under NoGradGuard.
+  RolloutResult run(const torch::Tensor& start_states, const torch::Tensor& active, const RolloutModels& models,
+                    at::Generator& gen) const;
+
+  /// Forwards to the normalizer's on_env_step (the agent calls it after each env step).
+  void on_env_step(int64_t env_step, const ReplayBuffer& replay, const RolloutModels& models, at::Generator& gen);
+
+  const RolloutOptions& options() const { return options_; }
+  const HorizonRule& rule() const { return *rule_; }
+  const VarianceNormalizer& normalizer() const { return *norm_; }
+  VarianceNormalizer& normalizer() { return *norm_; }
+
+ private:
+  RolloutOptions options_;
+  std::unique_ptr<HorizonRule> rule_;
+  std::unique_ptr<VarianceNormalizer> norm_;
+};
+
+}  // namespace ar

@@ -1,0 +1,148 @@
+// V-learning (Algorithm 3): targets, determinism, and a small learning check.
+#include "agents/vlearning.h"
+#include "envs/cartpole.h"
+#include "envs/termination.h"
+#include "framework/loop.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <numeric>
+
+namespace ar {
+namespace {
+
+VLearningConfig small_config(const std::string& strategy) {
+  VLearningConfig c;
+  c.rollout = rollout_options_from_label(strategy);
+  return c;
+}
+
+std::unique_ptr<VLearningAgent> make_agent(const VLearningConfig& c, uint64_t seed, const Env& env) {
+  return std::make_unique<VLearningAgent>(c, env.observation_space(), env.action_space(), cartpole_terminal,
+                                          RunRngs(seed));
+}
+
+TEST(VLearning, ValueTargetsDoNotBootstrapPastTerminalStates) {
+  CartPole env;
+  auto agent = make_agent(small_config("none"), 0, env);
+  {
+    // V(s) = 5 everywhere: zero output weights, bias 5 (exact whatever the dropout masks).
+    torch::NoGradGuard g;
+    const Mlp& net = agent->value()->net();
+    net->weight(net->num_linear_layers() - 1).zero_();
+    net->bias(net->num_linear_layers() - 1).fill_(5.0f);
+  }
+  const torch::Tensor y = agent->value_targets(torch::tensor({1.0f, 1.0f, 0.5f}), torch::zeros({3, 4}),
+                                               torch::tensor({false, true, false}));
+  const float g = static_cast<float>(agent->config().gamma);
+  EXPECT_TRUE(torch::allclose(y, torch::tensor({1.0f + g * 5.0f, 1.0f, 0.5f + g * 5.0f})));
+}
+
+TEST(VLearning, QValuesAreRewardPlusDiscountedValueOfThePredictedNextState) {
+  CartPole env;
+  VLearningConfig c = small_config("none");
+  c.dropout = 0.0;  // deterministic f and V: Q is exactly r + gamma V(f(s, a))
+  auto agent = make_agent(c, 1, env);
+  const torch::Tensor s = torch::tensor({{0.01f, 0.0f, 0.02f, 0.0f}, {0.0f, 0.1f, -0.03f, 0.2f}});
+  const torch::Tensor q = agent->q_values(s);
+  ASSERT_EQ(q.sizes(), torch::IntArrayRef({2, 2}));
+  for (int64_t a = 0; a < 2; ++a) {
+    const torch::Tensor enc = one_hot_actions(torch::full({2}, a, torch::kLong), 2);
+    const torch::Tensor s2 = agent->dynamics()->predict(s, enc);
+    const torch::Tensor expected = agent->reward_model()->predict(s, enc, s2) + c.gamma * agent->value()->predict(s2);
+    EXPECT_TRUE(torch::allclose(q.select(1, a), expected, 1e-5, 1e-6)) << "action " << a;
+  }
+  EXPECT_TRUE(torch::equal(agent->greedy(s), q.argmax(1)));
+  // A predicted terminal next state contributes no value.
+  const torch::Tensor far = torch::tensor({{2.45f, 0.0f, 0.0f, 0.0f}});
+  const torch::Tensor qf = agent->q_values(far);
+  const torch::Tensor enc = one_hot_actions(torch::zeros({1}, torch::kLong), 2);
+  const torch::Tensor s2 = agent->dynamics()->predict(far, enc);
+  if (cartpole_terminal(s2).item<bool>()) {
+    EXPECT_NEAR(qf[0][0].item<float>(), agent->reward_model()->predict(far, enc, s2).item<float>(), 1e-6);
+  }
+}
+
+TEST(VLearning, EpsilonDecaysPerEpisode) {
+  CartPole env;
+  auto agent = make_agent(small_config("none"), 0, env);
+  agent->begin_episode(0);
+  EXPECT_DOUBLE_EQ(agent->epsilon(), 1.0);
+  agent->begin_episode(10);
+  EXPECT_NEAR(agent->epsilon(), std::pow(0.95, 10), 1e-12);
+  agent->begin_episode(1000);
+  EXPECT_DOUBLE_EQ(agent->epsilon(), 0.01);
+}
+
+TEST(VLearning, ASeededRunIsDeterministicForEveryStrategy) {
+  for (const std::string strategy : {"none", "fixed2", "adaptive", "adaptive-unnorm"}) {
+    std::vector<double> returns[2], horizons[2];
+    torch::Tensor weights[2];
+    for (int run = 0; run < 2; ++run) {
+      CartPole env;
+      auto agent = make_agent(small_config(strategy), 42, env);
+      const auto metrics = train(env, *agent, LoopOptions().episodes(50).max_steps(100).env_seed(RunRngs(42).env_seed));
+      for (const auto& m : metrics) {
+        returns[run].push_back(m.return_);
+        horizons[run].push_back(std::isnan(m.mean_horizon) ? -1.0 : m.mean_horizon);
+      }
+      weights[run] = agent->value()->net()->weight(1).clone();
+    }
+    EXPECT_EQ(returns[0], returns[1]) << strategy;
+    EXPECT_EQ(horizons[0], horizons[1]) << strategy;
+    EXPECT_TRUE(torch::equal(weights[0], weights[1])) << strategy;
+  }
+}
+
+TEST(VLearning, RolloutStrategiesProduceTheirHorizons) {
+  for (const std::string strategy : {"fixed3", "adaptive-unnorm"}) {
+    CartPole env;
+    auto agent = make_agent(small_config(strategy), 3, env);
+    const auto metrics = train(env, *agent, LoopOptions().episodes(20).max_steps(80));
+    double horizon = 0;
+    int n = 0;
+    for (const auto& m : metrics) {
+      if (std::isfinite(m.mean_horizon)) horizon += m.mean_horizon, ++n;
+    }
+    ASSERT_GT(n, 0) << strategy;
+    horizon /= n;
+    if (strategy == "fixed3") {
+      // Exactly 3 unless a predicted terminal state ends a rollout first.
+      EXPECT_LE(horizon, 3.0);
+      EXPECT_GT(horizon, 2.0);
+    } else {
+      EXPECT_GT(horizon, 0.0);
+      EXPECT_LE(horizon, 20.0);
+    }
+  }
+}
+
+TEST(VLearningConfig, EachBadFieldIsNamed) {
+  auto rejected = [](VLearningConfig c, const std::string& fragment) {
+    try {
+      c.validate();
+      ADD_FAILURE() << fragment;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  VLearningConfig c;
+  c.batch = 0;
+  rejected(c, "batch = 0");
+  c = {};
+  c.gamma = 1.5;
+  rejected(c, "gamma = 1.5");
+  c = {};
+  c.eps_decay = 0;
+  rejected(c, "eps_decay = 0");
+  c = {};
+  c.dropout = 1;
+  rejected(c, "dropout = 1");
+  c = {};
+  c.rollout.particles(1);
+  rejected(c, "particles = 1");
+}
+
+}  // namespace
+}  // namespace ar
