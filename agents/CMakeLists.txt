@@ -1,6 +1,10 @@
 # ar::agents — learners written against ar::framework (the Agent interface, the rollout
 # component, the replay buffer). No rollout code lives here.
 add_library(ar_agents STATIC
+  agent_util.cpp
+  ddpg.cpp
+  dynaq.cpp
+  model_learner.cpp
   vlearning.cpp)
 add_library(ar::agents ALIAS ar_agents)
 target_include_directories(ar_agents PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)

@@ -10,6 +10,7 @@
 /// roll out from the sampled s' with the configured strategy, pick N_rollout simulated
 /// transitions at random and update V on them the same way.
 
+#include "agents/model_learner.h"
 #include "envs/env.h"
 #include "envs/termination.h"
 #include "framework/agent.h"
@@ -26,7 +27,9 @@ namespace ar {
 
 /// V-learning hyperparameters. The paper fixes the networks (section 5.2); the rest it leaves
 /// open, and the defaults below are those of the PyTorch peer (`shared/peers/vlearn_peer.py`)
-/// so that results and speed compare like for like.
+/// so that results and speed compare like for like, with one exception: f here learns from
+/// normalized inputs and targets refitted every 100 steps (`refit_dynamics_every`); the peer
+/// feeds raw states (set refit_dynamics_every = 0 for that).
 struct VLearningConfig {
   // --- Networks (paper, section 5.2) ---
   /// Hidden width of f and r. Default: 8.
@@ -53,7 +56,7 @@ struct VLearningConfig {
   double eps_start = 1.0, eps_end = 0.01, eps_decay = 0.95;
   /// Replay capacity. Default: 200000 (never full at the paper's scale: 200 episodes <= 40000 steps).
   int64_t capacity = 200000;
-  /// Learning starts once the replay holds this many transitions. Default: 32 (one minibatch).
+  /// Learning starts once the replay holds max(learning_starts, batch) transitions. Default: 32.
   int64_t learning_starts = 32;
   /// Refit f's input/target normalizers on the whole replay every this many env steps (0:
   /// never; f then sees raw inputs). Default: 100 (= the variance normalizer's M).
@@ -99,8 +102,8 @@ class VLearningAgent final : public Agent {
   const VLearningConfig& config() const { return config_; }
   const ReplayBuffer& replay() const { return replay_; }
   const Rollout& rollout() const { return rollout_; }
-  const DynamicsModel& dynamics() const { return f_; }
-  const RewardModel& reward_model() const { return r_; }
+  const DynamicsModel& dynamics() const { return model_->dynamics(); }
+  const RewardModel& reward_model() const { return model_->reward(); }
   const ValueModel& value() const { return v_; }
   /// The callbacks the rollout uses (greedy policy, V's MC samples, the models).
   const RolloutModels& rollout_models() const { return models_; }
@@ -113,16 +116,14 @@ class VLearningAgent final : public Agent {
   int64_t state_dim_, n_actions_;
   TerminationFn terminal_;
   RunRngs rngs_;
-  DynamicsModel f_{nullptr};
-  RewardModel r_{nullptr};
+  std::unique_ptr<ModelLearner> model_;  // f and r
   ValueModel v_{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt_f_, opt_r_, opt_v_;
+  std::unique_ptr<torch::optim::Adam> opt_v_;
   ReplayBuffer replay_;
   Rollout rollout_;
   RolloutModels models_;
   double epsilon_ = 1.0;
   int64_t env_steps_ = 0;
-  int64_t last_refit_ = -1;
 };
 
 }  // namespace ar

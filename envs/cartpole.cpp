@@ -1,23 +1,18 @@
 #include "envs/cartpole.h"
 
+#include "envs/gym_math.h"
+
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 
 namespace ar {
-namespace {
 
-// Gymnasium writes `theta_dot**2` and `costheta**2` on numpy float64 scalars, which calls libm's
-// pow(x, 2.0). glibc's pow is not always the correctly rounded square: it differs from x * x in
-// about 1 of 1000 random arguments (measured: 249 of 300000), and that last bit grows along
-// a trajectory. So call pow itself; the volatile exponent stops gcc from folding pow(x, 2.0)
-// into x * x.
 double gym_square(double x) {
+  // The volatile exponent stops gcc from folding pow(x, 2.0) into x * x.
   volatile double two = 2.0;
   return std::pow(x, two);
 }
-
-}  // namespace
 
 void CartPoleOptions::validate() const {
   if (max_episode_steps_ < 1) {

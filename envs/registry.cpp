@@ -1,6 +1,7 @@
 #include "envs/registry.h"
 
 #include "envs/cartpole.h"
+#include "envs/classic.h"
 
 #include <functional>
 #include <stdexcept>
@@ -18,10 +19,11 @@ struct Entry {
 
 const std::vector<Entry>& entries() {
   static const std::vector<Entry> kEntries = {
-      {"CartPole-v1", [] { return std::make_unique<CartPole>(CartPoleOptions{}.max_episode_steps(500)); },
-},
-      {"CartPole-v0", [] { return std::make_unique<CartPole>(CartPoleOptions{}.max_episode_steps(200)); },
-},
+      {"CartPole-v1", [] { return std::make_unique<CartPole>(CartPoleOptions{}.max_episode_steps(500)); }},
+      {"CartPole-v0", [] { return std::make_unique<CartPole>(CartPoleOptions{}.max_episode_steps(200)); }},
+      {"Acrobot-v1", [] { return std::make_unique<Acrobot>(); }},
+      {"MountainCar-v0", [] { return std::make_unique<MountainCar>(); }},
+      {"Pendulum-v1", [] { return std::make_unique<Pendulum>(); }},
   };
   return kEntries;
 }
@@ -30,6 +32,9 @@ std::string alias(const std::string& id) {
   if (id == "cartpole") return "CartPole-v1";
   if (id == "cartpole-v1") return "CartPole-v1";
   if (id == "cartpole-v0") return "CartPole-v0";
+  if (id == "acrobot") return "Acrobot-v1";
+  if (id == "mountaincar") return "MountainCar-v0";
+  if (id == "pendulum") return "Pendulum-v1";
   return id;
 }
 
@@ -52,7 +57,7 @@ std::string canonical_env_id(const std::string& id) { return find(id).id; }
 std::vector<std::string> known_env_ids() {
   std::vector<std::string> ids;
   for (const Entry& e : entries()) ids.emplace_back(e.id);
-  ids.insert(ids.end(), {"cartpole", "cartpole-v1", "cartpole-v0"});
+  ids.insert(ids.end(), {"cartpole", "cartpole-v1", "cartpole-v0", "acrobot", "mountaincar", "pendulum"});
   return ids;
 }
 

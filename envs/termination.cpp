@@ -34,9 +34,25 @@ torch::Tensor cartpole_terminal(const torch::Tensor& obs) {
          theta.gt(C::kThetaThresholdRadians);
 }
 
+torch::Tensor acrobot_terminal(const torch::Tensor& obs) {
+  check_obs(obs, 6, "acrobot_terminal");
+  const torch::Tensor s = obs.to(torch::kDouble);
+  const torch::Tensor c1 = s.select(1, 0), s1 = s.select(1, 1), c2 = s.select(1, 2), s2 = s.select(1, 3);
+  return (-c1 - (c1 * c2 - s1 * s2)).gt(1.0);
+}
+
+torch::Tensor mountaincar_terminal(const torch::Tensor& obs) {
+  check_obs(obs, 2, "mountaincar_terminal");
+  const torch::Tensor s = obs.to(torch::kDouble);
+  return s.select(1, 0).ge(0.5) & s.select(1, 1).ge(0.0);
+}
+
 TerminationFn termination_fn(const std::string& id) {
   const std::string c = canonical_env_id(id);
   if (c == "CartPole-v1" || c == "CartPole-v0") return cartpole_terminal;
+  if (c == "Acrobot-v1") return acrobot_terminal;
+  if (c == "MountainCar-v0") return mountaincar_terminal;
+  if (c == "Pendulum-v1") return never_terminal;
   // Every id make_env knows must appear above; tests/envs/termination_test.cpp checks it.
   throw std::logic_error("termination_fn: env '" + c + "' has no termination function");
 }

@@ -18,6 +18,15 @@ using TerminationFn = std::function<torch::Tensor(const torch::Tensor&)>;
 /// Throws std::invalid_argument when the shape is not [N, 4].
 torch::Tensor cartpole_terminal(const torch::Tensor& obs);
 
+/// Acrobot's test on observations (cos t1, sin t1, cos t2, sin t2, dt1, dt2) [N, 6] -> [N] bool:
+/// -cos(t1) - cos(t1 + t2) > 1 with cos(t1 + t2) = cos t1 cos t2 - sin t1 sin t2, in double.
+/// Agrees with `acrobot_terminated` except within ~1e-6 of the boundary (float32 inputs).
+torch::Tensor acrobot_terminal(const torch::Tensor& obs);
+
+/// MountainCar's test on observations (position, velocity) [N, 2] -> [N] bool, in double:
+/// position >= 0.5 and velocity >= 0.
+torch::Tensor mountaincar_terminal(const torch::Tensor& obs);
+
 /// The batched termination function of the env `id` (any name make_env accepts). Throws
 /// std::invalid_argument on an unknown id.
 TerminationFn termination_fn(const std::string& id);

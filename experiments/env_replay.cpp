@@ -3,6 +3,10 @@
 // against other implementations of the same env.
 //
 //   env_replay --env cartpole --state 0.01,-0.02,0.03,0.04 --actions 1,0,1,1,0
+//   env_replay --env pendulum --state 3.0,0.5 --actions 1.5,-2,0.25     (torques)
+//
+// States are the env's internal state: cartpole x,x_dot,theta,theta_dot; acrobot
+// theta1,theta2,dtheta1,dtheta2; mountaincar position,velocity; pendulum theta,theta_dot.
 //
 // Exit codes: 0 success, 2 bad input (unknown env, wrong-length state, unknown action).
 #include "envs/registry.h"
@@ -45,10 +49,10 @@ double parse_double(const std::string& text, const std::string& what) {
 int main(int argc, char** argv) {
   CLI::App app{"Replays an environment from a given state under given actions (CSV, 17 digits)."};
   std::string env_name = "cartpole", state_text, actions_text;
-  app.add_option("--env", env_name, "env id: cartpole (CartPole-v1), cartpole-v0, CartPole-v1, CartPole-v0")
+  app.add_option("--env", env_name, "env: cartpole (CartPole-v1), cartpole-v0, acrobot (Acrobot-v1), mountaincar (MountainCar-v0), pendulum (Pendulum-v1)")
       ->capture_default_str();
   app.add_option("--state", state_text, "comma-separated internal state, e.g. 0.01,-0.02,0.03,0.04")->required();
-  app.add_option("--actions", actions_text, "comma-separated actions, e.g. 1,0,1 (discrete indices)")->required();
+  app.add_option("--actions", actions_text, "comma-separated actions: discrete indices (1,0,1) or pendulum torques (0.5,-2)")->required();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -75,13 +79,22 @@ int main(int argc, char** argv) {
     const std::vector<std::string> action_items = split(actions_text);
     for (size_t i = 0; i < action_items.size(); ++i) {
       const std::string& t = action_items[i];
-      char* end = nullptr;
-      const long long v = std::strtoll(t.c_str(), &end, 10);
-      if (t.empty() || end != t.c_str() + t.size() || v < 0 || v >= space.n) {
-        throw std::invalid_argument("unknown action '" + t + "' at position " + std::to_string(i + 1) + "; " +
-                                    env->id() + " expects an integer in [0, " + std::to_string(space.n - 1) + "]");
+      if (space.is_discrete()) {
+        char* end = nullptr;
+        const long long v = std::strtoll(t.c_str(), &end, 10);
+        if (t.empty() || end != t.c_str() + t.size() || v < 0 || v >= space.n) {
+          throw std::invalid_argument("unknown action '" + t + "' at position " + std::to_string(i + 1) + "; " +
+                                      env->id() + " expects an integer in [0, " + std::to_string(space.n - 1) + "]");
+        }
+        actions.push_back(ar::Action::discrete(v));
+      } else {
+        if (space.dim != 1) {
+          throw std::invalid_argument(env->id() + " has " + std::to_string(space.dim) +
+                                      "-dimensional actions; env_replay reads one number per action");
+        }
+        actions.push_back(
+            ar::Action::continuous(Eigen::VectorXd::Constant(1, parse_double(t, "action " + std::to_string(i + 1)))));
       }
-      actions.push_back(ar::Action::discrete(v));
     }
 
     env->reset_to_state(state);

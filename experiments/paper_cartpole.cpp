@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -51,7 +52,8 @@ int main(int argc, char** argv) {
   std::string strategies_text = "none,fixed1,fixed2,fixed3,fixed5,fixed10,adaptive,adaptive-unnorm";
   std::string env_id = "CartPole-v0", out = "runs/paper_cartpole", log_level = "info";
   std::string plot_script = AR_PLOT_SCRIPT;
-  int64_t seeds = 2, episodes = 30, jobs = 2, first_seed = 0;
+  // Small default scale: about 5 minutes on 2 cores. The paper: --seeds 20 --episodes 200.
+  int64_t seeds = 3, episodes = 30, jobs = 2, first_seed = 0;
   bool no_plots = false;
   ar::VLearningConfig c;
   int64_t particles = c.rollout.particles_, max_horizon = c.rollout.max_horizon_;
@@ -79,6 +81,9 @@ int main(int argc, char** argv) {
   app.add_option("--eps-end", c.eps_end, "final epsilon")->capture_default_str();
   app.add_option("--eps-decay", c.eps_decay, "per-episode epsilon decay")->capture_default_str();
   app.add_option("--capacity", c.capacity, "replay capacity")->capture_default_str();
+  app.add_option("--refit-dynamics-every", c.refit_dynamics_every,
+                 "env steps between refits of f's normalizers (0: never, f sees raw inputs)")
+      ->capture_default_str();
   app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG figures");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
@@ -92,7 +97,15 @@ int main(int argc, char** argv) {
     ar::configure_logging(log_level);
     ar::configure_threads(1);
     // Validate everything before any run starts or any file is written.
-    const std::vector<std::string> strategies = split_list(strategies_text);
+    std::vector<std::string> strategies;
+    for (const std::string& s : split_list(strategies_text)) {
+      // Canonical labels name the folders: "fixed01" and "fixed1" are the same strategy.
+      const std::string label = ar::rollout_options_from_label(s).label();
+      if (std::find(strategies.begin(), strategies.end(), label) != strategies.end()) {
+        throw std::invalid_argument("--strategies lists '" + s + "' twice (as " + label + "); expected each once");
+      }
+      strategies.push_back(label);
+    }
     if (strategies.empty()) throw std::invalid_argument("--strategies is empty; expected e.g. none,fixed1,adaptive");
     for (const std::string& s : strategies) {
       ar::VLearningConfig check = c;
@@ -104,6 +117,16 @@ int main(int argc, char** argv) {
       check.validate();
     }
     const std::string canonical_env = ar::canonical_env_id(env_id);
+    // Paths go into a shell command for gnuplot: refuse quotes rather than escape them.
+    for (const std::string* path : {&out, &plot_script}) {
+      if (path->find_first_of("'\"`$\\") != std::string::npos) {
+        throw std::invalid_argument("path '" + *path + "' contains a quote, $ or backslash; expected a plain path");
+      }
+    }
+    if (!no_plots && (plot_script.empty() || !std::filesystem::exists(plot_script))) {
+      throw std::invalid_argument("--plot-script '" + plot_script +
+                                  "' does not exist; pass the path of experiments/plot_paper_cartpole.gp or --no-plots");
+    }
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + canonical_env + ", K = " + std::to_string(particles) +
                               ", N = " + std::to_string(c.batch) + ", N_rollout = " + std::to_string(c.rollout_samples) +
@@ -111,11 +134,15 @@ int main(int argc, char** argv) {
 
     // The folder must hold runs of this configuration only (seed count and strategy list may grow).
     std::ostringstream config;
+    config.precision(17);
     config << "env " << canonical_env << "\nepisodes " << episodes << "\nparticles " << particles << "\nmax_horizon "
            << max_horizon << "\nnormalize_every " << normalize_every << "\nnormalize_samples " << normalize_samples
-           << "\nbatch " << c.batch << "\nrollout_samples " << c.rollout_samples << "\ngamma " << c.gamma << "\nlr "
-           << c.lr << "\ndropout " << c.dropout << "\neps " << c.eps_start << " " << c.eps_end << " " << c.eps_decay
-           << "\ncapacity " << c.capacity << "\n";
+           << "\nmodel_hidden " << c.model_hidden << "\nvalue_hidden " << c.value_hidden << "\nhidden_layers "
+           << c.hidden_layers << "\ndropout " << c.dropout << "\nlr " << c.lr << "\nbatch " << c.batch
+           << "\nrollout_samples " << c.rollout_samples << "\ngamma " << c.gamma << "\neps " << c.eps_start << " "
+           << c.eps_end << " " << c.eps_decay << "\ncapacity " << c.capacity << "\nlearning_starts "
+           << c.learning_starts << "\nrefit_dynamics_every " << c.refit_dynamics_every << "\nterminal_aware_q "
+           << c.terminal_aware_q << "\nresample " << c.rollout.resample_ << "\n";
     const std::string config_path = (std::filesystem::path(out) / "config.txt").string();
     if (std::filesystem::exists(config_path) && read_text(config_path) != config.str()) {
       throw std::invalid_argument("--out " + out + " holds runs of a different configuration (see " + config_path +
@@ -157,10 +184,6 @@ int main(int argc, char** argv) {
     std::printf("%s", read_text((std::filesystem::path(out) / "summary.md").string()).c_str());
 
     if (!no_plots) {
-      if (plot_script.empty() || !std::filesystem::exists(plot_script)) {
-        throw std::runtime_error("--plot-script '" + plot_script + "' does not exist; pass the path of "
-                                 "experiments/plot_paper_cartpole.gp or --no-plots");
-      }
       const std::string cmd = "gnuplot -e \"dir='" + out + "'\" '" + plot_script + "'";
       if (std::system(cmd.c_str()) != 0) throw std::runtime_error("plotting failed: " + cmd);
       spdlog::info("wrote {}/fig1_left.png, fig1_right.png, fig2.png", out);

@@ -110,10 +110,11 @@ double t_quantile_975(int64_t df) {
                                   2.080,  2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042};
   if (df < 1) throw std::invalid_argument("t_quantile_975: df = " + std::to_string(df) + " is invalid; expected >= 1");
   if (df <= 30) return kTable[df - 1];
-  if (df <= 40) return 2.021;
-  if (df <= 60) return 2.000;
-  if (df <= 100) return 1.984;
-  return 1.960;
+  // Between table rows, the quantile of the smallest df of the bin (never too narrow a CI).
+  if (df <= 40) return 2.040;
+  if (df <= 60) return 2.020;
+  if (df <= 100) return 2.000;
+  return 1.984;
 }
 
 MeanCi mean_ci(const std::vector<double>& values) {
@@ -188,7 +189,7 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
     return std::string(buf);
   };
   std::string md = "# " + title + "\n\n" + scale + "\n\n";
-  md += "| strategy | runs | mean return (all episodes) | mean return (last 20%) | mean horizon | env steps/s | wall s |\n";
+  md += "| strategy | runs | mean return (all episodes) | mean return (last 20%) | mean horizon | env steps/s | run s |\n";
   md += "|---|---|---|---|---|---|---|\n";
   for (const std::string& s : strategies) {
     std::vector<double> all, last, horizon, sps;
@@ -222,13 +223,16 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
           fmt(wall, 0) + " |\n";
   }
   md += "\n± is the 95% confidence interval across seeds (Student t). Mean horizon: simulated transitions kept per "
-        "start state, averaged over learning steps. env steps/s: median over runs, learning included.\n";
+        "start state, averaged over learning steps. env steps/s: median over runs, learning included. run s: seconds "
+        "summed over the strategy's runs (compute time, not wall time of the parallel experiment).\n";
   return md;
 }
 
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
                                       const RunFunction& run) {
   if (options.jobs < 1) throw std::invalid_argument("run_comparison: jobs = " + std::to_string(options.jobs) + " is invalid; expected >= 1");
+  if (options.episodes < 1) throw std::invalid_argument("run_comparison: episodes = " + std::to_string(options.episodes) + " is invalid; expected >= 1");
+  if (!(options.progress_seconds > 0)) throw std::invalid_argument("run_comparison: progress_seconds must be > 0");
   std::vector<RunRecord> records(specs.size());
   std::vector<size_t> todo;
   for (size_t i = 0; i < specs.size(); ++i) {
@@ -277,7 +281,8 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
           ++episodes_done;
           return !failed.load();
         });
-        if (failed) return;
+        // A run cut short by another run's failure is incomplete: not written, redone on resume.
+        if (static_cast<int64_t>(rec.episodes.size()) != options.episodes) return;
         write_file_atomic(run_csv_path(options.out, rec.spec), episodes_csv(rec.episodes));
         ++runs_done;
         spdlog::info("done: {} seed {} ({} episodes)", rec.spec.strategy, rec.spec.seed, rec.episodes.size());
@@ -292,7 +297,14 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
 
   std::vector<std::thread> threads;
   const int64_t n_threads = std::min<int64_t>(options.jobs, static_cast<int64_t>(todo.size()));
-  for (int64_t i = 0; i < n_threads; ++i) threads.emplace_back(worker);
+  try {
+    for (int64_t i = 0; i < n_threads; ++i) threads.emplace_back(worker);
+  } catch (...) {
+    // Joinable threads must not be destroyed: stop the started ones, then report.
+    failed = true;
+    for (std::thread& t : threads) t.join();
+    throw;
+  }
   {
     std::unique_lock<std::mutex> lock(mu);
     while (runs_done.load() < todo.size() && !failed) {

@@ -38,7 +38,8 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path);
 /// `<out>/<strategy>/seed_<seed>/episodes.csv`.
 std::string run_csv_path(const std::string& out, const RunSpec& spec);
 
-/// Two-sided 95% Student-t quantile for `df` degrees of freedom (df >= 1; 1.96 beyond 100).
+/// Two-sided 95% Student-t quantile for `df` degrees of freedom (df >= 1): exact to 3 decimals
+/// up to 30, then the value at the smallest df of the bins 31-40, 41-60, 61-100, 101+.
 double t_quantile_975(int64_t df);
 
 /// Mean and 95% CI half-width (t-based) of the finite values; ci is NaN for fewer than 2.
@@ -81,8 +82,9 @@ using RunFunction = std::function<std::vector<EpisodeMetrics>(const RunSpec&, co
 
 /// Runs every spec not already complete on disk, `jobs` at a time, writing each run's CSV
 /// atomically when it finishes, and logs a progress line (runs done, episodes, ETA). Returns the
-/// records in the order of `specs`. An exception in a run stops the others after their current
-/// run and is rethrown; completed runs' files stay on disk.
+/// records in the order of `specs`. An exception in a run stops the other runs at their next
+/// episode end (incomplete runs are not written; a resume redoes them) and is rethrown;
+/// completed runs' files stay on disk.
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
                                       const RunFunction& run);
 

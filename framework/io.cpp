@@ -52,6 +52,13 @@ void write_file_atomic(const std::string& path, const std::string& content) {
     ::unlink(tmp.c_str());
     throw std::runtime_error("write_file_atomic: cannot rename into '" + path + "': " + err);
   }
+  // Make the rename itself durable (best effort: some filesystems refuse fsync on directories).
+  const std::string dir = target.has_parent_path() ? target.parent_path().string() : std::string(".");
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    (void)::fsync(dfd);
+    ::close(dfd);
+  }
 }
 
 CsvWriter::CsvWriter(std::vector<std::string> header) : columns_(header.size()) {

@@ -66,6 +66,12 @@ torch::Tensor ReplayNormalization::model(const torch::Tensor& var) const {
 torch::Tensor ReplayNormalization::value(const torch::Tensor& var) const { return var / value_var_; }
 
 void ReplayNormalization::set(const torch::Tensor& state_var, double value_var) {
+  if (!torch::isfinite(state_var).all().item<bool>() || !std::isfinite(value_var)) {
+    std::ostringstream os;
+    os << "ReplayNormalization: non-finite divisors (state variance " << state_var << ", value variance "
+       << value_var << "); expected finite variances";
+    throw std::runtime_error(os.str());
+  }
   state_var_ = state_var.to(torch::kFloat32).clamp_min(kVarianceFloor);
   value_var_ = std::max(value_var, kVarianceFloor);
 }
@@ -222,10 +228,19 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       const torch::Tensor a_enc = models.encode_action(a_t);
       const torch::Tensor out = models.dynamics(p_t, a_enc, masks);  // [K, n, D]
       auto [var, mu] = torch::var_mean(out, /*dim=*/0, /*unbiased=*/true, /*keepdim=*/false);
+      // A NaN would make every stop test false and run silently to the cap: fail loudly.
+      if (!torch::isfinite(var).all().item<bool>()) {
+        throw std::runtime_error("Rollout::run: the dynamics produced non-finite particles at step " +
+                                 std::to_string(t) + "; expected finite states");
+      }
 
       RolloutStepStats stats{t, var, torch::Tensor()};
       if (need_value) {
         stats.value_var = torch::var(models.value_samples(mu, k), /*dim=*/0, /*unbiased=*/true);
+        if (!torch::isfinite(stats.value_var).all().item<bool>()) {
+          throw std::runtime_error("Rollout::run: the value samples are non-finite at step " + std::to_string(t) +
+                                   "; expected finite values");
+        }
         model_err[t].index_copy_(0, idx, norm_->model(var).amax(1).to(torch::kFloat32));
         value_err[t].index_copy_(0, idx, norm_->value(stats.value_var).to(torch::kFloat32));
       }

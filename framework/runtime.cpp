@@ -32,6 +32,8 @@ void configure_logging(const std::string& level) {
   }
   spdlog::set_level(l);
   spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+  // Progress lines must reach a redirected log file as they happen, not when a buffer fills.
+  spdlog::flush_on(spdlog::level::info);
 }
 
 }  // namespace ar

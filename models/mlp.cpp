@@ -68,9 +68,10 @@ torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tens
   torch::Tensor h = x;
   const size_t last = weights_.size() - 1;
   for (size_t i = 0; i < last; ++i) {
-    if (i == 0 && x.dim() == 3 && x.size(0) > 1 && x.stride(0) == 0) {
+    if (i == 0 && masks != nullptr && x.dim() == 3 && x.size(0) > 1 && x.stride(0) == 0) {
       // The K particles share one input (an expanded [B, in] view) and dropout only acts after
-      // the activation, so the first layer is the same for all of them: compute it once.
+      // the activation, so the first layer is the same for all of them: compute it once. The
+      // [1, B, hidden] result regains its K rows from the [K, 1, hidden] mask.
       h = torch::tanh(torch::nn::functional::linear(x[0], weights_[0], biases_[0])).unsqueeze(0);
     } else {
       h = torch::tanh(torch::nn::functional::linear(h, weights_[i], biases_[i]));

@@ -6,4 +6,4 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash scripts/build.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-./build/experiments/fit_models --out runs/fit_models "$@"
+./build/experiments/paper_cartpole --out runs/paper_cartpole "$@"

@@ -7,7 +7,7 @@ find_package(Python3 COMPONENTS Interpreter)
 
 # One executable per source folder; each file mirrors a source file.
 ar_add_test(envs_tests
-  SOURCES envs/cartpole_test.cpp envs/termination_test.cpp
+  SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/termination_test.cpp
   LIBS ar::envs)
 ar_add_test(models_tests
   SOURCES models/mlp_test.cpp models/models_test.cpp
@@ -17,7 +17,7 @@ ar_add_test(framework_tests
           framework/rollout_test.cpp framework/seeding_test.cpp
   LIBS ar::framework)
 ar_add_test(agents_tests
-  SOURCES agents/vlearning_test.cpp
+  SOURCES agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
   LIBS ar::agents)
 # Learning checks with small fixed budgets: ctest -L slow runs only these, -LE slow skips them.
 ar_add_test(agents_slow_tests
@@ -25,11 +25,11 @@ ar_add_test(agents_slow_tests
   LIBS ar::agents
   LABELS slow)
 
-# env_replay against an independent transcription of Gymnasium's CartPole (tests/envs/).
+# env_replay against independent transcriptions of Gymnasium's envs (tests/envs/gym_reference.py).
 if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
-  foreach(env cartpole cartpole-v0)
+  foreach(env cartpole cartpole-v0 acrobot mountaincar pendulum)
     add_test(NAME env_replay.matches_reference.${env}
-      COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/envs/cartpole_reference.py
+      COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/envs/gym_reference.py
               --env-replay $<TARGET_FILE:env_replay> --env ${env} --cases 300 --seed 1)
   endforeach()
   add_test(NAME env_replay.rejects_bad_input

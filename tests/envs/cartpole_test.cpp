@@ -50,7 +50,7 @@ TEST(CartPoleStep, GravityPullsATiltedPoleFurther) {
 }
 
 TEST(CartPole, GoldenTrajectoryFromGymnasiumEquations) {
-  // From tests/envs/cartpole_reference.py (a transcription of Gymnasium's step), 17 digits.
+  // From tests/envs/gym_reference.py (a transcription of Gymnasium's step), 17 digits.
   const double golden[5][4] = {
       {0.0096000000000000009, 0.17467919574755525, 0.030799999999999998, -0.24306871796000809},
       {0.013093583914951107, -0.020868848948191993, 0.025938625640799837, 0.059167999939416599},

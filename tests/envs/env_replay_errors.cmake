@@ -34,3 +34,13 @@ list(LENGTH lines n)
 if(NOT n EQUAL 6)
   message(FATAL_ERROR "README example printed ${n} lines, expected 6:\n${out}")
 endif()
+
+# The other envs: state length per env, torques for pendulum.
+expect_rejected("--state has 3 values; Acrobot-v1 expects 4" --env acrobot --state 0,0,0 --actions 1)
+expect_rejected("unknown action '3' at position 1; MountainCar-v0 expects an integer in [0, 2]" --env mountaincar --state -0.5,0 --actions 3)
+expect_rejected("action 2 'abc' is not a finite number" --env pendulum --state 0,0 --actions 0.5,abc)
+execute_process(COMMAND ${ENV_REPLAY} --env pendulum --state 3.0,0.5 --actions 1.5,-2,0.25
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out)
+if(NOT rc EQUAL 0 OR NOT out MATCHES "^step,theta,theta_dot,reward,terminated,truncated\n1,")
+  message(FATAL_ERROR "pendulum example failed (${rc}):\n${out}")
+endif()

@@ -79,7 +79,8 @@ TEST(MeanCi, UsesTheStudentTQuantile) {
   const MeanCi one = mean_ci({5.0, std::nan("")});
   EXPECT_EQ(one.n, 1);
   EXPECT_TRUE(std::isnan(one.ci95));
-  EXPECT_DOUBLE_EQ(t_quantile_975(1000), 1.96);
+  EXPECT_DOUBLE_EQ(t_quantile_975(31), 2.040);
+  EXPECT_DOUBLE_EQ(t_quantile_975(1000), 1.984);
   EXPECT_THROW(t_quantile_975(0), std::invalid_argument);
 }
 

@@ -1,0 +1,67 @@
+#include "agents/agent_util.h"
+
+#include <torch/torch.h>
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+namespace ar {
+
+template <typename T>
+void ConfigChecker::fail(const char* field, const T& v, const std::string& expected) const {
+  std::ostringstream os;
+  os << owner_ << ": " << field << " = " << v << " is invalid; expected " << expected;
+  throw std::invalid_argument(os.str());
+}
+
+ConfigChecker& ConfigChecker::positive(const char* field, int64_t v) {
+  if (v < 1) fail(field, v, ">= 1");
+  return *this;
+}
+ConfigChecker& ConfigChecker::non_negative(const char* field, int64_t v) {
+  if (v < 0) fail(field, v, ">= 0");
+  return *this;
+}
+ConfigChecker& ConfigChecker::positive_real(const char* field, double v) {
+  if (!(v > 0)) fail(field, v, "a value > 0");
+  return *this;
+}
+ConfigChecker& ConfigChecker::probability(const char* field, double v) {
+  if (!(v >= 0 && v < 1)) fail(field, v, "a value in [0, 1)");
+  return *this;
+}
+ConfigChecker& ConfigChecker::unit(const char* field, double v) {
+  if (!(v >= 0 && v <= 1)) fail(field, v, "a value in [0, 1]");
+  return *this;
+}
+ConfigChecker& ConfigChecker::decay(const char* field, double v) {
+  if (!(v > 0 && v <= 1)) fail(field, v, "a value in (0, 1]");
+  return *this;
+}
+ConfigChecker& ConfigChecker::at_least(const char* field, int64_t v, int64_t min, const char* min_name) {
+  if (v < min) fail(field, v, std::string(">= ") + min_name + " (" + std::to_string(min) + ")");
+  return *this;
+}
+
+torch::Tensor observation_tensor(const Eigen::VectorXf& o) {
+  return torch::from_blob(const_cast<float*>(o.data()), {1, o.size()}, torch::kFloat32).clone();
+}
+
+void summarize_rollout(const RolloutResult& sim, const torch::Tensor& active, UpdateInfo& info) {
+  auto finite_mean = [](const torch::Tensor& t) {
+    const torch::Tensor f = t.masked_select(torch::isfinite(t));
+    return f.numel() ? f.to(torch::kDouble).mean().item<double>() : std::nan("");
+  };
+  const torch::Tensor h = sim.horizon.masked_select(active);
+  info.mean_horizon = h.numel() ? h.to(torch::kDouble).mean().item<double>() : 0.0;
+  info.mean_model_error = finite_mean(sim.model_error);
+  info.mean_value_error = finite_mean(sim.value_error);
+  info.simulated = sim.size();
+}
+
+torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen) {
+  return torch::randperm(n, gen, torch::kLong).narrow(0, 0, std::min(n, k));
+}
+
+}  // namespace ar

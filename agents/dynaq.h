@@ -1,0 +1,101 @@
+#pragma once
+/// \file
+/// Dyna-Q: a DQN-style Q-network with MC dropout (replay, target network, epsilon-greedy),
+/// trained on real transitions and on imagined ones from the shared rollout component. The
+/// rollout policy is greedy in Q; the value-uncertainty callback is max_a Q(s, a) over K
+/// MC-dropout samples.
+
+#include "agents/model_learner.h"
+#include "envs/env.h"
+#include "envs/termination.h"
+#include "framework/agent.h"
+#include "framework/replay.h"
+#include "framework/rollout.h"
+#include "framework/seeding.h"
+#include "models/mlp.h"
+
+#include <torch/optim/adam.h>
+
+#include <memory>
+
+namespace ar {
+
+/// Dyna-Q hyperparameters.
+struct DynaQConfig {
+  /// f and r (the paper's small models).
+  ModelLearnerConfig model;
+  /// Q-network hidden width. Default: 64 (CartPole/Acrobot need more than V's input width).
+  int64_t q_hidden = 64;
+  /// Q-network hidden layers. Default: 2.
+  int64_t q_hidden_layers = 2;
+  /// MC-dropout probability of Q. Default: 0.05 (the paper's dropout for V).
+  double q_dropout = 0.05;
+  /// Adam learning rate of Q. Default: 1e-3.
+  double q_lr = 1e-3;
+  /// N real transitions per step. Default: 32.
+  int64_t batch = 32;
+  /// N_rollout simulated transitions per step. Default: 32.
+  int64_t rollout_samples = 32;
+  /// Discount. Default: 0.99.
+  double gamma = 0.99;
+  /// eps = max(eps_end, eps_start * eps_decay^episode). Defaults 1.0, 0.01, 0.95.
+  double eps_start = 1.0, eps_end = 0.01, eps_decay = 0.95;
+  /// Replay capacity. Default: 200000.
+  int64_t capacity = 200000;
+  /// Learning starts at max(learning_starts, batch) stored transitions. Default: 32.
+  int64_t learning_starts = 32;
+  /// Env steps between hard copies of Q into the target network. Default: 200.
+  int64_t target_update_every = 200;
+  /// Strategy and K (particles, MC samples).
+  RolloutOptions rollout;
+  /// Throws std::invalid_argument naming the field and its value.
+  void validate() const;
+};
+
+/// Dyna-Q on a discrete-action env.
+class DynaQAgent final : public Agent {
+ public:
+  DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const ActionSpace& actions, TerminationFn terminal,
+             const RunRngs& rngs);
+  DynaQAgent(const DynaQAgent&) = delete;
+  DynaQAgent& operator=(const DynaQAgent&) = delete;
+
+  std::string name() const override { return "dynaq"; }
+  void begin_episode(int64_t episode) override;
+  Action act(const Eigen::VectorXf& observation) override;
+  void observe(const Transition& transition) override;
+  UpdateInfo update() override;
+
+  /// Q(s, .) of the online network without dropout: states [B, D] -> [B, n_actions].
+  torch::Tensor q_values(const torch::Tensor& states) const;
+  /// Targets r + gamma * (1 - terminal) * max_a Q_target(s', a): rewards [N], next states
+  /// [N, D], terminal [N] bool -> [N]. The target network runs without dropout.
+  torch::Tensor q_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
+                          const torch::Tensor& terminal) const;
+  /// One Adam step of Q(s, a) toward q_targets. actions [N] int64. Returns the loss.
+  double train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
+                 const torch::Tensor& next_states, const torch::Tensor& terminal);
+  /// K MC-dropout samples of max_a Q(s, a): states [B, D] -> [K, B] (the rollout's value uncertainty).
+  torch::Tensor value_samples(const torch::Tensor& states, int64_t k);
+
+  double epsilon() const { return epsilon_; }
+  const Mlp& q() const { return q_; }
+  const Mlp& q_target() const { return q_target_; }
+  const Rollout& rollout() const { return rollout_; }
+  const RolloutModels& rollout_models() const { return models_; }
+
+ private:
+  DynaQConfig config_;
+  int64_t state_dim_, n_actions_;
+  RunRngs rngs_;
+  std::unique_ptr<ModelLearner> model_;
+  Mlp q_{nullptr}, q_target_{nullptr};
+  std::unique_ptr<torch::optim::Adam> opt_q_;
+  ReplayBuffer replay_;
+  Rollout rollout_;
+  RolloutModels models_;
+  double epsilon_ = 1.0;
+  int64_t env_steps_ = 0;
+};
+
+}  // namespace ar

@@ -1,0 +1,66 @@
+#pragma once
+/// \file
+/// The learned environment model every model-based agent here shares: f(s, a) -> s' and
+/// r(s, a, s'), their Adam optimizers, the L2 training step on real transitions and the periodic
+/// refit of f's normalizers. Agents own one and hand its callbacks to the rollout component.
+
+#include "framework/replay.h"
+#include "framework/rollout.h"
+#include "models/models.h"
+
+#include <ATen/core/Generator.h>
+#include <torch/optim/adam.h>
+
+#include <functional>
+#include <memory>
+
+namespace ar {
+
+/// Options of ModelLearner (the paper's section 5.2 defaults).
+struct ModelLearnerConfig {
+  /// Hidden width of f and r. Default: 8.
+  int64_t hidden = 8;
+  /// Hidden layers of f and r. Default: 2.
+  int64_t hidden_layers = 2;
+  /// MC-dropout probability of f (r has none). Default: 0.05.
+  double dropout = 0.05;
+  /// Adam learning rate of f and r. Default: 1e-3.
+  double lr = 1e-3;
+  /// Refit f's normalizers on the whole replay every this many env steps (0: never). Default: 100.
+  int64_t refit_every = 100;
+  /// Throws std::invalid_argument naming the field and its value.
+  void validate() const;
+};
+
+/// f and r with their optimizers. Not copyable (callbacks refer to it).
+class ModelLearner {
+ public:
+  /// Actions enter the models as `encode(actions)` [N, action_dim]. Parameters from `init_gen`.
+  ModelLearner(ModelLearnerConfig config, int64_t state_dim, int64_t action_dim,
+               std::function<torch::Tensor(const torch::Tensor&)> encode, at::Generator& init_gen);
+  ModelLearner(const ModelLearner&) = delete;
+  ModelLearner& operator=(const ModelLearner&) = delete;
+
+  /// Refits f's normalizers from all of `replay` when `env_step` is the first call or
+  /// refit_every steps after the last refit.
+  void maybe_refit(int64_t env_step, const ReplayBuffer& replay);
+  /// One Adam step on f and one on r (L2 losses, dropout on) from a batch of real transitions.
+  void train(const TransitionBatch& batch, at::Generator& dropout_gen);
+  /// encode_action, sample_masks, dynamics and reward for the rollout (policy, value_samples and
+  /// terminal are the agent's to add).
+  RolloutModels rollout_callbacks() const;
+
+  const DynamicsModel& dynamics() const { return f_; }
+  const RewardModel& reward() const { return r_; }
+  torch::Tensor encode(const torch::Tensor& actions) const { return encode_(actions); }
+
+ private:
+  ModelLearnerConfig config_;
+  std::function<torch::Tensor(const torch::Tensor&)> encode_;
+  DynamicsModel f_{nullptr};
+  RewardModel r_{nullptr};
+  std::unique_ptr<torch::optim::Adam> opt_f_, opt_r_;
+  int64_t last_refit_ = -1;
+};
+
+}  // namespace ar

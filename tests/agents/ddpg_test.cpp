@@ -1,0 +1,109 @@
+// DDPG: targets, soft updates, action bounds, value samples, determinism.
+#include "agents/ddpg.h"
+#include "envs/classic.h"
+#include "envs/termination.h"
+#include "framework/loop.h"
+#include "models/training.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+namespace ar {
+namespace {
+
+std::unique_ptr<DdpgAgent> make_ddpg(const std::string& strategy, uint64_t seed, const Env& env, DdpgConfig c = {}) {
+  c.rollout = rollout_options_from_label(strategy);
+  return std::make_unique<DdpgAgent>(c, env.observation_space(), env.action_space(), never_terminal, RunRngs(seed));
+}
+
+void make_constant(const Mlp& net, float value) {
+  torch::NoGradGuard g;
+  const size_t last = net->num_linear_layers() - 1;
+  net->weight(last).zero_();
+  net->bias(last).fill_(value);
+}
+
+TEST(Ddpg, CriticTargetsUseTheTargetNetworksAndDoNotBootstrapPastTerminalStates) {
+  Pendulum env;
+  auto agent = make_ddpg("none", 0, env);
+  make_constant(agent->critic_target(), 4.0f);
+  make_constant(agent->critic_net(), -100.0f);  // the online critic must not be used
+  const torch::Tensor y = agent->critic_targets(torch::tensor({-1.0f, -2.0f}), torch::zeros({2, 3}),
+                                                torch::tensor({false, true}));
+  EXPECT_TRUE(torch::allclose(y, torch::tensor({-1.0f + 0.99f * 4.0f, -2.0f})));
+}
+
+TEST(Ddpg, SoftUpdateMovesTargetsByTau) {
+  at::Generator g = make_generator(1);
+  Mlp a(MlpOptions(3, 1).hidden(4).dropout(0.0), g), b(MlpOptions(3, 1).hidden(4).dropout(0.0), g);
+  const torch::Tensor ta = a->weight(0).clone(), tb = b->weight(0).clone();
+  soft_update(*a, *b, 0.25);
+  EXPECT_TRUE(torch::allclose(a->weight(0), 0.75 * ta + 0.25 * tb));
+  EXPECT_THROW(soft_update(*a, *b, 0.0), std::invalid_argument);
+  Mlp c(MlpOptions(3, 1).hidden(5).dropout(0.0), g);
+  EXPECT_THROW(soft_update(*a, *c, 0.5), std::invalid_argument);
+}
+
+TEST(Ddpg, TrainStepSoftUpdatesTheTargetsByTau) {
+  Pendulum env;
+  DdpgConfig c;
+  c.tau = 0.1;
+  auto agent = make_ddpg("none", 2, env, c);
+  const torch::Tensor before = agent->critic_target()->weight(0).clone();
+  agent->train_step(torch::randn({8, 3}), torch::zeros({8, 1}), torch::zeros({8}), torch::randn({8, 3}),
+                    torch::zeros({8}, torch::kBool));
+  const torch::Tensor online = agent->critic_net()->weight(0);
+  EXPECT_TRUE(torch::allclose(agent->critic_target()->weight(0), 0.9 * before + 0.1 * online, 1e-5, 1e-6));
+}
+
+TEST(Ddpg, ActionsStayInsideTheBoxAndValueSamplesHaveShapeKB) {
+  Pendulum env;
+  auto agent = make_ddpg("none", 3, env);
+  make_constant(agent->actor(), 50.0f);  // saturates tanh
+  EXPECT_TRUE(torch::allclose(agent->policy(torch::randn({4, 3})), torch::full({4, 1}, 2.0f)));
+  env.reset(uint64_t{0});
+  for (int i = 0; i < 1100; ++i) {
+    const Action a = agent->act(Eigen::VectorXf::Zero(3));
+    ASSERT_EQ(a.value.size(), 1);
+    EXPECT_LE(std::abs(a.value[0]), 2.0);
+    agent->update();  // counts env steps; the replay is empty so nothing learns
+  }
+  EXPECT_EQ(agent->value_samples(torch::randn({6, 3}), 10).sizes(), torch::IntArrayRef({10, 6}));
+}
+
+TEST(Ddpg, RunsEveryStrategyOnPendulumDeterministically) {
+  for (const std::string strategy : {"none", "fixed2", "adaptive"}) {
+    std::vector<double> returns[2];
+    torch::Tensor weights[2];
+    for (int run = 0; run < 2; ++run) {
+      Pendulum env;
+      DdpgConfig c;
+      c.random_steps = 20;
+      c.learning_starts = 20;
+      c.batch = 16;
+      auto agent = make_ddpg(strategy, 4, env, c);
+      for (const auto& m : train(env, *agent, LoopOptions().episodes(1).max_steps(60).env_seed(4)))
+        returns[run].push_back(m.return_);
+      weights[run] = agent->critic_net()->weight(1).clone();
+    }
+    EXPECT_EQ(returns[0], returns[1]) << strategy;
+    EXPECT_TRUE(torch::equal(weights[0], weights[1])) << strategy;
+  }
+}
+
+TEST(DdpgConfig, BadFieldsAreNamed) {
+  DdpgConfig c;
+  c.tau = 0.0;
+  try {
+    c.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("DdpgConfig: tau = 0"), std::string::npos) << e.what();
+  }
+  Pendulum env;
+  EXPECT_THROW(DdpgAgent(DdpgConfig{}, env.observation_space(), ActionSpace::discrete(2), never_terminal, RunRngs(0)),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ar
