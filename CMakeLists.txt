@@ -23,6 +23,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
 
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(ArHelpers)
@@ -49,6 +50,7 @@ add_subdirectory(agents)
 
 if(AR_BUILD_EXPERIMENTS)
   add_subdirectory(experiments)
+  add_subdirectory(examples)
 endif()
 
 if(AR_BUILD_TESTS)

@@ -37,3 +37,11 @@ function(ar_add_test name)
     DISCOVERY_TIMEOUT 60
     PROPERTIES LABELS "${ARG_LABELS}")
 endfunction()
+
+# A main (experiment, benchmark or example) linked to the whole library and CLI11.
+function(ar_add_main name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE ar::agents ar::framework CLI11::CLI11)
+  ar_set_warnings(${name})
+  ar_use_torch_pch(${name})
+endfunction()

@@ -1,12 +1,4 @@
 # Experiment mains: thin wrappers that parse flags and call the library.
-find_package(CLI11 REQUIRED)
-
-function(ar_add_main name)
-  add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE ar::agents ar::framework CLI11::CLI11)
-  ar_set_warnings(${name})
-  ar_use_torch_pch(${name})
-endfunction()
 
 # env_replay steps envs only: it links the torch-free ar::envs_core, so libtorch (0.7 s of static
 # initialisation per process) is not even loaded. Check: ldd env_replay | grep torch prints nothing.
@@ -18,3 +10,6 @@ ar_add_main(fit_models fit_models.cpp)
 
 ar_add_main(paper_cartpole paper_cartpole.cpp)
 target_compile_definitions(paper_cartpole PRIVATE AR_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_paper_cartpole.gp")
+
+ar_add_main(compare_agents compare_agents.cpp)
+target_compile_definitions(compare_agents PRIVATE AR_RETURNS_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_returns.gp")

@@ -26,27 +26,6 @@
 #define AR_PLOT_SCRIPT ""
 #endif
 
-namespace {
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   CLI::App app{"The paper's CartPole comparison of rollout strategies with V-learning (Algorithm 3)."};
   std::string strategies_text = "none,fixed1,fixed2,fixed3,fixed5,fixed10,adaptive,adaptive-unnorm";
@@ -97,35 +76,26 @@ int main(int argc, char** argv) {
     ar::configure_logging(log_level);
     ar::configure_threads(1);
     // Validate everything before any run starts or any file is written.
-    std::vector<std::string> strategies;
-    for (const std::string& s : split_list(strategies_text)) {
-      // Canonical labels name the folders: "fixed01" and "fixed1" are the same strategy.
-      const std::string label = ar::rollout_options_from_label(s).label();
-      if (std::find(strategies.begin(), strategies.end(), label) != strategies.end()) {
-        throw std::invalid_argument("--strategies lists '" + s + "' twice (as " + label + "); expected each once");
-      }
-      strategies.push_back(label);
-    }
-    if (strategies.empty()) throw std::invalid_argument("--strategies is empty; expected e.g. none,fixed1,adaptive");
-    for (const std::string& s : strategies) {
-      ar::VLearningConfig check = c;
-      check.rollout = ar::rollout_options_from_label(s)
-                          .particles(particles)
-                          .max_horizon(max_horizon)
-                          .normalize_every(normalize_every)
-                          .normalize_samples(normalize_samples);
-      check.validate();
-    }
+    const std::vector<std::string> strategies = ar::parse_strategy_list(strategies_text);
+    const auto config_for = [&](const std::string& strategy) {
+      ar::VLearningConfig v = c;
+      v.rollout = ar::rollout_options_from_label(strategy)
+                      .particles(particles)
+                      .max_horizon(max_horizon)
+                      .normalize_every(normalize_every)
+                      .normalize_samples(normalize_samples);
+      v.validate();
+      return v;
+    };
+    for (const std::string& s : strategies) config_for(s);
     const std::string canonical_env = ar::canonical_env_id(env_id);
-    // Paths go into a shell command for gnuplot: refuse quotes rather than escape them.
-    for (const std::string* path : {&out, &plot_script}) {
-      if (path->find_first_of("'\"`$\\") != std::string::npos) {
-        throw std::invalid_argument("path '" + *path + "' contains a quote, $ or backslash; expected a plain path");
+    ar::check_plain_path(out, "--out");
+    if (!no_plots) {
+      ar::check_plain_path(plot_script, "--plot-script");
+      if (plot_script.empty() || !std::filesystem::exists(plot_script)) {
+        throw std::invalid_argument("--plot-script '" + plot_script +
+                                    "' does not exist; pass the path of experiments/plot_paper_cartpole.gp or --no-plots");
       }
-    }
-    if (!no_plots && (plot_script.empty() || !std::filesystem::exists(plot_script))) {
-      throw std::invalid_argument("--plot-script '" + plot_script +
-                                  "' does not exist; pass the path of experiments/plot_paper_cartpole.gp or --no-plots");
     }
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + canonical_env + ", K = " + std::to_string(particles) +
@@ -143,12 +113,7 @@ int main(int argc, char** argv) {
            << c.eps_end << " " << c.eps_decay << "\ncapacity " << c.capacity << "\nlearning_starts "
            << c.learning_starts << "\nrefit_dynamics_every " << c.refit_dynamics_every << "\nterminal_aware_q "
            << c.terminal_aware_q << "\nresample " << c.rollout.resample_ << "\n";
-    const std::string config_path = (std::filesystem::path(out) / "config.txt").string();
-    if (std::filesystem::exists(config_path) && read_text(config_path) != config.str()) {
-      throw std::invalid_argument("--out " + out + " holds runs of a different configuration (see " + config_path +
-                                  "); choose another --out or remove it");
-    }
-    ar::write_file_atomic(config_path, config.str());
+    ar::claim_output_folder(out, config.str());
     spdlog::info("{}", scale);
     spdlog::info("strategies: {}; {} jobs; output {}", strategies_text, jobs, out);
 
@@ -162,30 +127,20 @@ int main(int argc, char** argv) {
     options.episodes = episodes;
 
     const auto run = [&](const ar::RunSpec& spec, const ar::EpisodeCallback& on_episode) {
-      ar::VLearningConfig config_for_run = c;
-      config_for_run.rollout = ar::rollout_options_from_label(spec.strategy)
-                                   .particles(particles)
-                                   .max_horizon(max_horizon)
-                                   .normalize_every(normalize_every)
-                                   .normalize_samples(normalize_samples);
       std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
       const ar::RunRngs rngs(spec.seed);
-      ar::VLearningAgent agent(config_for_run, env->observation_space(), env->action_space(),
+      ar::VLearningAgent agent(config_for(spec.strategy), env->observation_space(), env->action_space(),
                                ar::termination_fn(canonical_env), rngs);
       return ar::train(*env, agent, ar::LoopOptions().episodes(episodes).env_seed(rngs.env_seed), on_episode);
     };
     const std::vector<ar::RunRecord> records = ar::run_comparison(specs, options, run);
 
-    ar::write_file_atomic((std::filesystem::path(out) / "aggregate.csv").string(),
-                          ar::aggregate_csv(ar::aggregate(records, strategies)));
-    ar::write_file_atomic((std::filesystem::path(out) / "summary.md").string(),
-                          ar::summary_markdown(records, strategies, "V-learning on " + canonical_env, scale));
+    const std::string summary =
+        ar::write_comparison_outputs(records, strategies, out, "V-learning on " + canonical_env, scale);
     spdlog::info("wrote {}/aggregate.csv and {}/summary.md", out, out);
-    std::printf("%s", read_text((std::filesystem::path(out) / "summary.md").string()).c_str());
-
+    std::printf("%s", summary.c_str());
     if (!no_plots) {
-      const std::string cmd = "gnuplot -e \"dir='" + out + "'\" '" + plot_script + "'";
-      if (std::system(cmd.c_str()) != 0) throw std::runtime_error("plotting failed: " + cmd);
+      ar::run_gnuplot(plot_script, out);
       spdlog::info("wrote {}/fig1_left.png, fig1_right.png, fig2.png", out);
     }
   } catch (const std::exception& e) {

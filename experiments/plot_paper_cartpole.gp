@@ -18,6 +18,8 @@ lo(s, c, w) = (strcol(1) eq s) ? column(c) - (valid(w) ? column(w) : 0) : NaN
 hi(s, c, w) = (strcol(1) eq s) ? column(c) + (valid(w) ? column(w) : 0) : NaN
 # Strategies present in the data, so that a missing one is skipped rather than failing.
 has(s) = system("grep -c '^" . s . ",' " . data . " || true") + 0 > 0
+# ... with at least one learning step (horizons and errors are NaN before learning starts).
+hasv(s) = system("awk -F, '$1 == \"" . s . "\" && $7 != \"nan\"' " . data . " | wc -l") + 0 > 0
 
 band_and_line(s, color) = sprintf("'%s' every ::1 using 2:(lo('%s',4,5)):(hi('%s',4,5)) with filledcurves lc rgb '%s' notitle, '%s' every ::1 using 2:(pick('%s',4)) with lines lw 2 lc rgb '%s' title '%s'", data, s, s, color, data, s, color, s)
 
@@ -47,7 +49,7 @@ set output dir . "/fig2.png"
 set terminal pngcairo size 1200,800 enhanced font "sans,11"
 set multiplot layout 2,2
 do for [s in "adaptive adaptive-unnorm"] {
-  if (has(s)) {
+  if (hasv(s)) {
     set title "rollout steps: " . s
     set ylabel "mean horizon"
     unset logscale y
@@ -57,7 +59,7 @@ do for [s in "adaptive adaptive-unnorm"] {
   } else { set multiplot next }
 }
 do for [s in "adaptive adaptive-unnorm"] {
-  if (has(s)) {
+  if (hasv(s)) {
     set title "error estimates: " . s
     set ylabel "variance (" . (s eq "adaptive" ? "normalized" : "raw") . ")"
     set logscale y

@@ -1,6 +1,7 @@
 #include "framework/experiment.h"
 
 #include "framework/io.h"
+#include "framework/rollout.h"
 
 #include <spdlog/spdlog.h>
 
@@ -9,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -226,6 +228,56 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
         "start state, averaged over learning steps. env steps/s: median over runs, learning included. run s: seconds "
         "summed over the strategy's runs (compute time, not wall time of the parallel experiment).\n";
   return md;
+}
+
+std::vector<std::string> parse_strategy_list(const std::string& text) {
+  std::vector<std::string> labels;
+  for (const std::string& s : split(text)) {
+    if (s.empty()) continue;
+    const std::string label = rollout_options_from_label(s).label();
+    if (std::find(labels.begin(), labels.end(), label) != labels.end()) {
+      throw std::invalid_argument("strategy '" + s + "' is listed twice (as " + label + "); expected each once");
+    }
+    labels.push_back(label);
+  }
+  if (labels.empty()) throw std::invalid_argument("the strategy list '" + text + "' is empty; expected e.g. none,fixed1,adaptive");
+  return labels;
+}
+
+void check_plain_path(const std::string& path, const std::string& what) {
+  if (path.find_first_of("'\"`$\\") != std::string::npos) {
+    throw std::invalid_argument(what + " '" + path + "' contains a quote, $ or backslash; expected a plain path");
+  }
+}
+
+void claim_output_folder(const std::string& out, const std::string& config_text) {
+  const std::string path = (std::filesystem::path(out) / "config.txt").string();
+  if (std::filesystem::exists(path)) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    if (ss.str() != config_text) {
+      throw std::invalid_argument("--out " + out + " holds runs of a different configuration (see " + path +
+                                  "); choose another --out or remove it");
+    }
+    return;
+  }
+  write_file_atomic(path, config_text);
+}
+
+std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
+                                     const std::string& out, const std::string& title, const std::string& scale) {
+  write_file_atomic((std::filesystem::path(out) / "aggregate.csv").string(), aggregate_csv(aggregate(records, strategies)));
+  const std::string summary = summary_markdown(records, strategies, title, scale);
+  write_file_atomic((std::filesystem::path(out) / "summary.md").string(), summary);
+  return summary;
+}
+
+void run_gnuplot(const std::string& script, const std::string& out) {
+  check_plain_path(script, "plot script");
+  check_plain_path(out, "--out");
+  const std::string cmd = "gnuplot -e \"dir='" + out + "'\" '" + script + "'";
+  if (std::system(cmd.c_str()) != 0) throw std::runtime_error("plotting failed: " + cmd);
 }
 
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,

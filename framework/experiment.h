@@ -68,6 +68,27 @@ std::string aggregate_csv(const std::vector<AggregateRow>& rows);
 std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies,
                              const std::string& title, const std::string& scale);
 
+/// Parses a comma-separated strategy list ("none,fixed1,adaptive") into canonical labels
+/// (rollout_options_from_label(s).label()). Throws std::invalid_argument on an unknown label, a
+/// duplicate (also "fixed01" next to "fixed1") or an empty list.
+std::vector<std::string> parse_strategy_list(const std::string& text);
+
+/// Throws std::invalid_argument when `path` holds a quote, $ or backslash (paths are passed
+/// to gnuplot through a shell); `what` names the flag in the message.
+void check_plain_path(const std::string& path, const std::string& what);
+
+/// Makes `out` the folder of this configuration: writes `<out>/config.txt`, or, when one is
+/// there already with different text, throws std::invalid_argument (results of two
+/// configurations never mix on resume).
+void claim_output_folder(const std::string& out, const std::string& config_text);
+
+/// Writes `<out>/aggregate.csv` and `<out>/summary.md` (atomically); returns the summary.
+std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
+                                     const std::string& out, const std::string& title, const std::string& scale);
+
+/// Runs `gnuplot -e "dir='<out>'" <script>`; throws std::runtime_error when it fails.
+void run_gnuplot(const std::string& script, const std::string& out);
+
 /// Options for run_comparison.
 struct ComparisonOptions {
   std::string out;  ///< output folder

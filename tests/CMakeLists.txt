@@ -43,4 +43,14 @@ if(AR_BUILD_EXPERIMENTS)
     COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:paper_cartpole> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/paper_cartpole_smoke
             -P ${CMAKE_CURRENT_SOURCE_DIR}/experiments/paper_cartpole_smoke.cmake)
   set_tests_properties(paper_cartpole.smoke PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
+  add_test(NAME compare_agents.smoke
+    COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:compare_agents> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/compare_agents_smoke
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/experiments/compare_agents_smoke.cmake)
+  set_tests_properties(compare_agents.smoke PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
+endif()
+
+# The tutorial agent (docs/writing-an-agent.md) runs with the shared rollout.
+if(AR_BUILD_EXPERIMENTS)
+  add_test(NAME examples.tutorial_agent COMMAND $<TARGET_FILE:tutorial_agent> --strategy fixed2 --episodes 3)
+  set_tests_properties(examples.tutorial_agent PROPERTIES PASS_REGULAR_EXPRESSION "episode 2 return")
 endif()

@@ -1,0 +1,139 @@
+// The agent built in docs/writing-an-agent.md: a small Dyna-style Q-learner written against
+// the public API only (ar::Agent, ar::ReplayBuffer, ar::ModelLearner, ar::Rollout, ar::train).
+// ctest builds and runs it, so the tutorial cannot rot.
+//
+//   tutorial_agent --strategy fixed2 --episodes 20
+#include "agents/agent_util.h"
+#include "agents/model_learner.h"
+#include "envs/registry.h"
+#include "envs/termination.h"
+#include "framework/agent.h"
+#include "framework/loop.h"
+#include "framework/replay.h"
+#include "framework/rollout.h"
+#include "framework/runtime.h"
+#include "framework/seeding.h"
+#include "models/mlp.h"
+#include "models/training.h"
+
+#include <CLI/CLI.hpp>
+#include <torch/torch.h>
+
+#include <cstdio>
+
+namespace {
+
+// [1] The agent: everything it learns and every generator it draws from is a member.
+class TutorialAgent final : public ar::Agent {
+ public:
+  TutorialAgent(const ar::Env& env, ar::RolloutOptions rollout, uint64_t seed)
+      : n_(env.action_space().n),
+        rngs_(seed),
+        replay_(ar::ReplayOptions(env.observation_space().dim)),
+        rollout_(std::move(rollout)) {
+    const int64_t d = env.observation_space().dim, n = n_;
+    // [2] The learned model of the env: f and r, trained on real data by ModelLearner.
+    model_ = std::make_unique<ar::ModelLearner>(
+        ar::ModelLearnerConfig{}, d, n, [n](const torch::Tensor& a) { return ar::one_hot_actions(a, n); },
+        rngs_.model_init);
+    // [3] The agent's own network: Q(s, .) with MC dropout.
+    q_ = ar::Mlp(ar::MlpOptions(d, n).hidden(64).dropout(0.05), rngs_.model_init);
+    opt_ = ar::make_adam(*q_, 1e-3);
+    // [4] Plug into the shared rollout: the model callbacks, plus this agent's policy and value
+    //     uncertainty (K MC-dropout samples of max_a Q), plus the env's termination function.
+    callbacks_ = model_->rollout_callbacks();
+    callbacks_.terminal = ar::termination_fn(env.id());
+    callbacks_.policy = [this](const torch::Tensor& s) { return q_->forward(s).argmax(1); };
+    callbacks_.value_samples = [this](const torch::Tensor& s, int64_t k) {
+      const torch::Tensor x = s.unsqueeze(0).expand({k, s.size(0), s.size(1)});
+      return std::get<0>(q_->forward_masked(x, q_->sample_masks(k, rngs_.dropout)).max(2));
+    };
+  }
+  TutorialAgent(const TutorialAgent&) = delete;  // the callbacks point at this object
+
+  std::string name() const override { return "tutorial"; }
+  void begin_episode(int64_t episode) override { epsilon_ = std::max(0.05, 0.9 * std::pow(0.9, episode)); }
+
+  // [5] Acting: epsilon-greedy, randomness from the exploration stream.
+  ar::Action act(const Eigen::VectorXf& obs) override {
+    if (ar::uniform01(rngs_.exploration) < epsilon_) return ar::Action::discrete(ar::uniform_int(rngs_.exploration, n_));
+    torch::NoGradGuard no_grad;
+    return ar::Action::discrete(q_->forward(ar::observation_tensor(obs)).argmax(1).item<int64_t>());
+  }
+
+  void observe(const ar::Transition& t) override {
+    replay_.add(t.observation, t.action.index, t.reward, t.next_observation, t.terminated, t.truncated);
+  }
+
+  // [6] Learning: model and Q on real data, then Q on imagined data from the rollout.
+  ar::UpdateInfo update() override {
+    ar::UpdateInfo info;
+    if (++steps_, replay_.size() < 32) return info;
+    info.learned = true;
+    model_->maybe_refit(steps_, replay_);
+    rollout_.on_env_step(steps_, replay_, callbacks_, rngs_.replay);
+    const ar::TransitionBatch b = replay_.sample(32, rngs_.replay);
+    model_->train(b, rngs_.dropout);
+    train_q(b.states, b.actions, b.rewards, b.next_states, b.terminated);
+    const torch::Tensor active = b.terminated.logical_not();
+    const ar::RolloutResult sim = rollout_.run(b.next_states, active, callbacks_, rngs_.dropout);
+    ar::summarize_rollout(sim, active, info);
+    if (sim.size() > 0) {
+      const torch::Tensor pick = ar::pick_rows(sim.size(), 32, rngs_.replay);
+      train_q(sim.states.index_select(0, pick), sim.actions.index_select(0, pick), sim.rewards.index_select(0, pick),
+              sim.next_states.index_select(0, pick), sim.terminal.index_select(0, pick));
+    }
+    return info;
+  }
+
+ private:
+  void train_q(const torch::Tensor& s, const torch::Tensor& a, const torch::Tensor& r, const torch::Tensor& s2,
+               const torch::Tensor& terminal) {
+    torch::Tensor y;
+    {
+      torch::NoGradGuard no_grad;
+      y = r + 0.99 * terminal.logical_not().to(torch::kFloat32) * std::get<0>(q_->forward(s2).max(1));
+    }
+    const torch::Tensor q_sa = q_->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
+    ar::optimize(*opt_, torch::mse_loss(q_sa, y));
+  }
+
+  int64_t n_;
+  ar::RunRngs rngs_;
+  ar::ReplayBuffer replay_;
+  ar::Rollout rollout_;
+  std::unique_ptr<ar::ModelLearner> model_;
+  ar::Mlp q_{nullptr};
+  std::unique_ptr<torch::optim::Adam> opt_;
+  ar::RolloutModels callbacks_;
+  double epsilon_ = 1.0;
+  int64_t steps_ = 0;
+};
+
+}  // namespace
+
+// [7] Running it: the shared loop, any env, any strategy.
+int main(int argc, char** argv) {
+  CLI::App app{"The tutorial agent of docs/writing-an-agent.md."};
+  std::string strategy = "fixed2", env_id = "CartPole-v1";
+  int64_t episodes = 20;
+  uint64_t seed = 0;
+  app.add_option("--strategy", strategy, "none, fixed<H>, adaptive, adaptive-unnorm")->capture_default_str();
+  app.add_option("--env", env_id, "a discrete-action env")->capture_default_str();
+  app.add_option("--episodes", episodes, "episodes")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--seed", seed, "seed")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    ar::configure_threads(1);
+    std::unique_ptr<ar::Env> env = ar::make_env(env_id);
+    TutorialAgent agent(*env, ar::rollout_options_from_label(strategy), seed);
+    for (const ar::EpisodeMetrics& m : ar::train(*env, agent, ar::LoopOptions().episodes(episodes).env_seed(seed))) {
+      std::printf("episode %lld return %.0f horizon %.2f\n", static_cast<long long>(m.episode), m.return_,
+                  m.mean_horizon);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tutorial_agent: %s\n", e.what());
+    return 2;
+  }
+  return 0;
+}
