@@ -21,7 +21,7 @@ ar_add_test(agents_tests
   LIBS ar::agents)
 # Learning checks with small fixed budgets: ctest -L slow runs only these, -LE slow skips them.
 ar_add_test(agents_slow_tests
-  SOURCES agents/vlearning_learning_test.cpp
+  SOURCES agents/agents_learning_test.cpp agents/vlearning_learning_test.cpp
   LIBS ar::agents
   LABELS slow)
 

@@ -1,0 +1,62 @@
+// Dyna-Q and DDPG learning checks (ctest label "slow"): fixed seeds, small fixed budgets, each
+// compared with a random policy measured on the same env.
+#include "agents/ddpg.h"
+#include "agents/dynaq.h"
+#include "envs/cartpole.h"
+#include "envs/classic.h"
+#include "envs/termination.h"
+#include "framework/loop.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+namespace ar {
+namespace {
+
+double last_mean(const std::vector<EpisodeMetrics>& m, size_t n) {
+  double s = 0;
+  for (size_t i = m.size() - n; i < m.size(); ++i) s += m[i].return_;
+  return s / static_cast<double>(n);
+}
+
+// Mean return of uniformly random actions over `episodes` episodes.
+double random_policy_return(Env& env, int episodes) {
+  at::Generator g = make_generator(123);
+  double total = 0;
+  env.reset(uint64_t{0});
+  for (int ep = 0; ep < episodes; ++ep) {
+    StepResult r;
+    do {
+      const ActionSpace& a = env.action_space();
+      r = env.step(a.is_discrete() ? Action::discrete(uniform_int(g, a.n))
+                                   : Action::continuous(Eigen::VectorXd::Constant(1, a.low[0] + (a.high[0] - a.low[0]) *
+                                                                                             uniform01(g))));
+      total += r.reward;
+    } while (!r.done());
+    env.reset();
+  }
+  return total / episodes;
+}
+
+TEST(DynaQSlow, ClearlyBeatsARandomPolicyOnCartPoleWithin60Episodes) {
+  CartPole env;
+  DynaQAgent agent(DynaQConfig{}, env.observation_space(), env.action_space(), cartpole_terminal, RunRngs(0));
+  const auto metrics = train(env, agent, LoopOptions().episodes(60).env_seed(RunRngs(0).env_seed));
+  CartPole renv;
+  const double random = random_policy_return(renv, 100);
+  EXPECT_GT(last_mean(metrics, 10), 3 * random) << "random " << random;
+}
+
+TEST(DdpgSlow, ClearlyBeatsARandomPolicyOnPendulumWithin40Episodes) {
+  Pendulum env;
+  DdpgAgent agent(DdpgConfig{}, env.observation_space(), env.action_space(), never_terminal, RunRngs(0));
+  const auto metrics = train(env, agent, LoopOptions().episodes(40).env_seed(RunRngs(0).env_seed));
+  Pendulum renv;
+  const double random = random_policy_return(renv, 20);
+  // Returns are negative: a random policy scores about -1200, a working DDPG about -200.
+  EXPECT_LT(random, -900.0);
+  EXPECT_GT(last_mean(metrics, 10), random / 2) << "random " << random;
+}
+
+}  // namespace
+}  // namespace ar
