@@ -64,4 +64,22 @@ torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen) {
   return torch::randperm(n, gen, torch::kLong).narrow(0, 0, std::min(n, k));
 }
 
+void learn_from_rollout(const Rollout& rollout, const TransitionBatch& real, const RolloutModels& models,
+                        int64_t n_rollout, at::Generator& rollout_gen, at::Generator& pick_gen,
+                        const std::function<void(const TransitionBatch&)>& train, UpdateInfo& info) {
+  if (rollout.rule().max_horizon() == 0) {
+    info.mean_horizon = 0.0;
+    return;
+  }
+  const torch::Tensor active = real.terminated.logical_not();
+  const RolloutResult sim = rollout.run(real.next_states, active, models, rollout_gen);
+  summarize_rollout(sim, active, info);
+  if (sim.size() == 0) return;
+  const torch::Tensor pick = pick_rows(sim.size(), n_rollout, pick_gen);
+  const torch::Tensor terminal = sim.terminal.index_select(0, pick);
+  train(TransitionBatch{sim.states.index_select(0, pick), sim.actions.index_select(0, pick),
+                        sim.rewards.index_select(0, pick), sim.next_states.index_select(0, pick), terminal,
+                        torch::zeros_like(terminal)});
+}
+
 }  // namespace ar

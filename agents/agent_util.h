@@ -4,12 +4,14 @@
 /// tensor, the rollout summary for UpdateInfo, picking N_rollout simulated transitions.
 
 #include "framework/agent.h"
+#include "framework/replay.h"
 #include "framework/rollout.h"
 
 #include <ATen/core/Generator.h>
 #include <Eigen/Core>
 #include <torch/types.h>
 
+#include <functional>
 #include <string>
 
 namespace ar {
@@ -42,5 +44,14 @@ void summarize_rollout(const RolloutResult& sim, const torch::Tensor& active, Up
 
 /// min(n, k) distinct row indices of [0, n) in random order, [min(n, k)] int64.
 torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen);
+
+/// The imagined half of a Dyna-style step (Algorithm 3, lines 13-19): roll out from the real
+/// batch's next states (rows whose real transition was terminal do not roll out), fill `info`
+/// (horizon 0 when the strategy is "none"), pick `n_rollout` simulated transitions and hand
+/// them to `train` as a TransitionBatch (terminated = predicted terminal, truncated = false).
+/// Draws the rollout from `rollout_gen`, the pick from `pick_gen`.
+void learn_from_rollout(const Rollout& rollout, const TransitionBatch& real, const RolloutModels& models,
+                        int64_t n_rollout, at::Generator& rollout_gen, at::Generator& pick_gen,
+                        const std::function<void(const TransitionBatch&)>& train, UpdateInfo& info);
 
 }  // namespace ar

@@ -127,18 +127,12 @@ UpdateInfo DdpgAgent::update() {
   const TransitionBatch b = replay_.sample(config_.batch, rngs_.replay);
   model_->train(b, rngs_.dropout);
   train_step(b.states, b.actions, b.rewards, b.next_states, b.terminated);
-  if (rollout_.rule().max_horizon() == 0) {
-    info.mean_horizon = 0.0;
-    return info;
-  }
-  const torch::Tensor active = b.terminated.logical_not();
-  const RolloutResult sim = rollout_.run(b.next_states, active, models_, rngs_.dropout);
-  summarize_rollout(sim, active, info);
-  if (sim.size() > 0) {
-    const torch::Tensor pick = pick_rows(sim.size(), config_.rollout_samples, rngs_.replay);
-    train_step(sim.states.index_select(0, pick), sim.actions.index_select(0, pick), sim.rewards.index_select(0, pick),
-               sim.next_states.index_select(0, pick), sim.terminal.index_select(0, pick));
-  }
+  learn_from_rollout(
+      rollout_, b, models_, config_.rollout_samples, rngs_.dropout, rngs_.replay,
+      [this](const TransitionBatch& sim) {
+        train_step(sim.states, sim.actions, sim.rewards, sim.next_states, sim.terminated);
+      },
+      info);
   return info;
 }
 

@@ -100,17 +100,10 @@ UpdateInfo DynaQAgent::update() {
   const TransitionBatch b = replay_.sample(config_.batch, rngs_.replay);
   model_->train(b, rngs_.dropout);
   train_q(b.states, b.actions, b.rewards, b.next_states, b.terminated);
-  if (rollout_.rule().max_horizon() == 0) {
-    info.mean_horizon = 0.0;
-    return info;
-  }
-  const RolloutResult sim = rollout_.run(b.next_states, b.terminated.logical_not(), models_, rngs_.dropout);
-  summarize_rollout(sim, b.terminated.logical_not(), info);
-  if (sim.size() > 0) {
-    const torch::Tensor pick = pick_rows(sim.size(), config_.rollout_samples, rngs_.replay);
-    train_q(sim.states.index_select(0, pick), sim.actions.index_select(0, pick), sim.rewards.index_select(0, pick),
-            sim.next_states.index_select(0, pick), sim.terminal.index_select(0, pick));
-  }
+  learn_from_rollout(
+      rollout_, b, models_, config_.rollout_samples, rngs_.dropout, rngs_.replay,
+      [this](const TransitionBatch& sim) { train_q(sim.states, sim.actions, sim.rewards, sim.next_states, sim.terminated); },
+      info);
   return info;
 }
 

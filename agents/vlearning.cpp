@@ -114,20 +114,11 @@ UpdateInfo VLearningAgent::update() {
   model_->train(b, rngs_.dropout);
   train_value(b.states, b.rewards, b.next_states, b.terminated);
 
-  if (rollout_.rule().max_horizon() == 0) {
-    info.mean_horizon = 0.0;
-    return info;
-  }
-  // Lines 13-19: roll out from the sampled s' (never from a terminal one), train V on N_rollout
-  // of the simulated transitions.
-  const torch::Tensor active = b.terminated.logical_not();
-  const RolloutResult sim = rollout_.run(b.next_states, active, models_, rngs_.dropout);
-  summarize_rollout(sim, active, info);
-  if (sim.size() > 0) {
-    const torch::Tensor pick = pick_rows(sim.size(), config_.rollout_samples, rngs_.replay);
-    train_value(sim.states.index_select(0, pick), sim.rewards.index_select(0, pick),
-                sim.next_states.index_select(0, pick), sim.terminal.index_select(0, pick));
-  }
+  // Lines 13-19: roll out from the sampled s', train V on N_rollout simulated transitions.
+  learn_from_rollout(
+      rollout_, b, models_, config_.rollout_samples, rngs_.dropout, rngs_.replay,
+      [this](const TransitionBatch& sim) { train_value(sim.states, sim.rewards, sim.next_states, sim.terminated); },
+      info);
   return info;
 }
 

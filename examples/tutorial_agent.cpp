@@ -75,14 +75,12 @@ class TutorialAgent final : public ar::Agent {
     const ar::TransitionBatch b = replay_.sample(32, rngs_.replay);
     model_->train(b, rngs_.dropout);
     train_q(b.states, b.actions, b.rewards, b.next_states, b.terminated);
-    const torch::Tensor active = b.terminated.logical_not();
-    const ar::RolloutResult sim = rollout_.run(b.next_states, active, callbacks_, rngs_.dropout);
-    ar::summarize_rollout(sim, active, info);
-    if (sim.size() > 0) {
-      const torch::Tensor pick = ar::pick_rows(sim.size(), 32, rngs_.replay);
-      train_q(sim.states.index_select(0, pick), sim.actions.index_select(0, pick), sim.rewards.index_select(0, pick),
-              sim.next_states.index_select(0, pick), sim.terminal.index_select(0, pick));
-    }
+    ar::learn_from_rollout(
+        rollout_, b, callbacks_, /*n_rollout=*/32, rngs_.dropout, rngs_.replay,
+        [this](const ar::TransitionBatch& sim) {
+          train_q(sim.states, sim.actions, sim.rewards, sim.next_states, sim.terminated);
+        },
+        info);
     return info;
   }
 
