@@ -27,6 +27,8 @@ band_and_line(s, color) = sprintf("'%s' every ::1 using 2:(lo('%s',4,5)):(hi('%s
 set output dir . "/fig1_left.png"
 set title "Average return: no rollout vs adaptive vs fixed 1 step"
 set ylabel "return"
+# CartPole returns lie in [0, limit]; with few seeds the t-based bands reach far beyond.
+set yrange [0:*]
 cmd = ""
 do for [p in "none:#000000 adaptive:#d62728 adaptive-unnorm:#9467bd fixed1:#1f77b4"] {
   s = p[1:strstrt(p, ":") - 1]; col = p[strstrt(p, ":") + 1:]
@@ -37,6 +39,7 @@ if (strlen(cmd)) { eval("plot " . cmd) }
 # Figure 1 right: no rollout vs fixed H = 1, 3, 5, 10.
 set output dir . "/fig1_right.png"
 set title "Average return: no rollout vs fixed H"
+set yrange [0:*]
 cmd = ""
 do for [p in "none:#000000 fixed1:#1f77b4 fixed3:#2ca02c fixed5:#ff7f0e fixed10:#8c564b"] {
   s = p[1:strstrt(p, ":") - 1]; col = p[strstrt(p, ":") + 1:]
