@@ -3,7 +3,7 @@
 // torch thread each. Writes per-run CSVs, aggregate.csv, summary.md and three PNG figures
 // under --out; an interrupted invocation resumes where it stopped.
 //
-//   paper_cartpole                                  # small default scale (~5 min on 2 cores)
+//   paper_cartpole                                  # small default scale (~4 min on 2 cores)
 //   paper_cartpole --seeds 20 --episodes 200        # the paper's scale
 #include "agents/vlearning.h"
 #include "envs/registry.h"
@@ -31,8 +31,9 @@ int main(int argc, char** argv) {
   std::string strategies_text = "none,fixed1,fixed2,fixed3,fixed5,fixed10,adaptive,adaptive-unnorm";
   std::string env_id = "CartPole-v0", out = "runs/paper_cartpole", log_level = "info";
   std::string plot_script = AR_PLOT_SCRIPT;
-  // Small default scale: about 5 minutes on 2 cores. The paper: --seeds 20 --episodes 200.
-  int64_t seeds = 3, episodes = 30, jobs = 2, first_seed = 0;
+  // Small default scale: 2 seeds x 20 episodes took 3 min 49 s on the 2-core machine (all 8
+  // strategies, 2 jobs). The paper: --seeds 20 --episodes 200.
+  int64_t seeds = 2, episodes = 20, jobs = 2, first_seed = 0;
   bool no_plots = false;
   ar::VLearningConfig c;
   int64_t particles = c.rollout.particles_, max_horizon = c.rollout.max_horizon_;
