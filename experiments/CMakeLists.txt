@@ -13,3 +13,6 @@ target_compile_definitions(paper_cartpole PRIVATE AR_PLOT_SCRIPT="${CMAKE_CURREN
 
 ar_add_main(compare_agents compare_agents.cpp)
 target_compile_definitions(compare_agents PRIVATE AR_RETURNS_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_returns.gp")
+
+# Speed of V-learning on the peer's workload (docs/performance.md).
+ar_add_main(bench_vlearning bench_vlearning.cpp)

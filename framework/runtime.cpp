@@ -3,6 +3,8 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <malloc.h>
+
 #include <stdexcept>
 
 // Provided by OpenBLAS when it is the BLAS torch loaded; weak so that another BLAS still links.
@@ -10,11 +12,18 @@ extern "C" void openblas_set_num_threads(int) __attribute__((weak));
 
 namespace ar {
 
+void configure_allocator() {
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  mallopt(M_TOP_PAD, 64 << 20);
+}
+
 void configure_threads(int threads) {
   if (threads < 1) {
     throw std::invalid_argument("configure_threads: threads = " + std::to_string(threads) +
                                 " is invalid; expected >= 1");
   }
+  configure_allocator();
   torch::set_num_threads(threads);
   try {
     torch::set_num_interop_threads(threads);

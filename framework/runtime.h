@@ -8,8 +8,17 @@ namespace ar {
 
 /// Sets torch's intra-op threads, torch's inter-op threads (only before any parallel work has
 /// started; ignored after) and OpenBLAS's own pool to `threads`. torch::set_num_threads alone
-/// does not reach OpenBLAS, whose pool otherwise spins up one thread per core.
+/// does not reach OpenBLAS, whose pool otherwise spins up one thread per core. Also calls
+/// configure_allocator().
 void configure_threads(int threads);
+
+/// Keeps freed heap memory in the process instead of returning it to the kernel (glibc mallopt:
+/// mmap threshold 256 MiB, trim threshold 512 MiB, top pad 64 MiB). Tensors of a few hundred KiB
+/// are allocated and freed at every step; with glibc's defaults each of them can come back as
+/// fresh pages, and the page faults were 17% of a V-learning run's time (docs/performance.md).
+/// Peak RSS grows by at most the largest working set, not per step. Call once, at the start of
+/// main(); configure_threads() calls it.
+void configure_allocator();
 
 /// Sets spdlog's default logger level ("trace", "debug", "info", "warn", "error", "off") and
 /// the pattern used by all mains. Throws std::invalid_argument on an unknown level.

@@ -64,7 +64,18 @@ void MlpImpl::check_input(const torch::Tensor& x, const char* who) const {
   }
 }
 
+int64_t& mlp_flop_counter() {
+  thread_local int64_t flops = 0;
+  return flops;
+}
+
 torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
+  {
+    int64_t macs = 0;
+    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
+    const int64_t rows = x.size(-1) > 0 ? x.numel() / x.size(-1) : 0;
+    mlp_flop_counter() += 2 * macs * rows * (torch::GradMode::is_enabled() ? 3 : 1);
+  }
   torch::Tensor h = x;
   const size_t last = weights_.size() - 1;
   for (size_t i = 0; i < last; ++i) {

@@ -92,6 +92,14 @@ class MlpImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Mlp);
 
+/// Matmul FLOPs of every Mlp pass made on the calling thread since it started (or since the
+/// caller last reset it): 2 x multiply-adds of the whole network per input row, x3 when autograd
+/// records the pass (forward + backward), the PyTorch peer's convention. The count is nominal:
+/// a pass that computes less than row-by-row evaluation would (a first layer shared by K
+/// particles) still counts the full work, so the figure measures the algorithm, not the
+/// implementation. Instrumentation only; nothing reads it inside the library.
+int64_t& mlp_flop_counter();
+
 /// One-hot encodes discrete actions [...] (int64) into [..., n] float32.
 /// Throws std::invalid_argument when an index is outside [0, n).
 torch::Tensor one_hot_actions(const torch::Tensor& actions, int64_t n);

@@ -1,0 +1,123 @@
+// bench_vlearning: V-learning (Algorithm 3) with one rollout strategy for a fixed number of
+// environment steps from a fixed seed, one thread, and one JSON line of speed figures. The
+// workload is the PyTorch peer's (shared/peers/vlearn_peer.py) with the same hyperparameters, so
+// the two steps_per_s figures compare like for like (experiments/perf_compare.py runs both).
+//
+//   bench_vlearning --strategy fixed --horizon 5 --steps 1500 --seed 0
+//   bench_vlearning --strategy adaptive --steps 1500
+#include "agents/vlearning.h"
+#include "envs/registry.h"
+#include "envs/termination.h"
+#include "framework/loop.h"
+#include "framework/runtime.h"
+#include "framework/seeding.h"
+#include "models/mlp.h"
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <sstream>
+
+int main(int argc, char** argv) {
+  CLI::App app{"Speed of V-learning with one rollout strategy: prints one JSON line."};
+  std::string strategy = "fixed", env_id = "CartPole-v1", log_level = "warn";
+  int64_t horizon = 5, steps = 1500, threads = 1;
+  uint64_t seed = 0;
+  // The peer's hyperparameters; refit_dynamics_every 0 because the peer's f sees raw states.
+  ar::VLearningConfig c;
+  c.refit_dynamics_every = 0;
+  int64_t particles = c.rollout.particles_, max_horizon = c.rollout.max_horizon_;
+  int64_t normalize_every = c.rollout.normalize_every_, normalize_samples = c.rollout.normalize_samples_;
+
+  app.add_option("--strategy", strategy, "none, fixed (with --horizon), adaptive, adaptive-unnorm, or a label like fixed5")
+      ->capture_default_str();
+  app.add_option("--horizon", horizon, "H of --strategy fixed")->capture_default_str();
+  app.add_option("--steps", steps, "environment steps to run")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--seed", seed, "run seed")->capture_default_str();
+  app.add_option("--env", env_id, "environment id")->capture_default_str();
+  app.add_option("--threads", threads, "torch intra-op threads")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--particles", particles, "K particles / MC samples")->capture_default_str();
+  app.add_option("--max-horizon", max_horizon, "cap of adaptive rollouts")->capture_default_str();
+  app.add_option("--normalize-every", normalize_every, "M: env steps between normalizer refreshes")->capture_default_str();
+  app.add_option("--normalize-samples", normalize_samples, "replay states for the value normalizer")->capture_default_str();
+  app.add_option("--batch", c.batch, "N real transitions per step")->capture_default_str();
+  app.add_option("--rollout-samples", c.rollout_samples, "N_rollout simulated transitions per step")->capture_default_str();
+  app.add_option("--gamma", c.gamma, "discount")->capture_default_str();
+  app.add_option("--lr", c.lr, "Adam learning rate of f, r, V")->capture_default_str();
+  app.add_option("--dropout", c.dropout, "MC-dropout probability of f and V")->capture_default_str();
+  app.add_option("--eps-start", c.eps_start, "initial epsilon")->capture_default_str();
+  app.add_option("--eps-end", c.eps_end, "final epsilon")->capture_default_str();
+  app.add_option("--eps-decay", c.eps_decay, "per-episode epsilon decay")->capture_default_str();
+  app.add_option("--capacity", c.capacity, "replay capacity")->capture_default_str();
+  app.add_option("--refit-dynamics-every", c.refit_dynamics_every,
+                 "env steps between refits of f's normalizers (0: never, as the peer)")
+      ->capture_default_str();
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  try {
+    ar::configure_logging(log_level);
+    ar::configure_threads(threads);
+    const std::string label = strategy == "fixed" ? "fixed" + std::to_string(horizon) : strategy;
+    if (strategy == "fixed" && horizon < 1) {
+      throw std::invalid_argument("--horizon " + std::to_string(horizon) + " is invalid; expected >= 1");
+    }
+    c.rollout = ar::rollout_options_from_label(label)
+                    .particles(particles)
+                    .max_horizon(max_horizon)
+                    .normalize_every(normalize_every)
+                    .normalize_samples(normalize_samples);
+    c.validate();
+    const std::string canonical_env = ar::canonical_env_id(env_id);
+    std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
+    const ar::RunRngs rngs(seed);
+    ar::VLearningAgent agent(c, env->observation_space(), env->action_space(), ar::termination_fn(canonical_env), rngs);
+
+    ar::mlp_flop_counter() = 0;
+    const auto start = std::chrono::steady_clock::now();
+    // The episode budget is only a bound: --steps ends the run.
+    const std::vector<ar::EpisodeMetrics> eps =
+        ar::train(*env, agent, ar::LoopOptions().episodes(1 << 30).max_steps(steps).env_seed(rngs.env_seed));
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double flops = static_cast<double>(ar::mlp_flop_counter());
+
+    int64_t done = 0;
+    double ret = 0.0, horizon_sum = 0.0;
+    for (const ar::EpisodeMetrics& m : eps) {
+      done += m.length;
+      ret += m.return_;
+      if (std::isfinite(m.mean_horizon)) horizon_sum += m.mean_horizon * static_cast<double>(m.length);
+    }
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+
+    std::ostringstream js;
+    js.precision(6);
+    js << "{\"bench\": \"vlearning\", \"strategy\": \"" << c.rollout.label() << "\", \"horizon\": "
+       << (c.rollout.strategy_ == ar::RolloutStrategy::kFixed ? std::to_string(c.rollout.horizon_) : "null")
+       << ", \"env\": \"" << canonical_env << "\", \"seed\": " << seed << ", \"steps\": " << done
+       << ", \"episodes\": " << eps.size() << ", \"wall_s\": " << wall
+       << ", \"steps_per_s\": " << static_cast<double>(done) / wall
+       << ", \"mflop_per_step\": " << flops / static_cast<double>(done) / 1e6
+       << ", \"achieved_gflops\": " << flops / wall / 1e9
+       << ", \"peak_rss_mb\": " << static_cast<double>(usage.ru_maxrss) / 1024.0
+       << ", \"mean_return\": " << ret / static_cast<double>(eps.size())
+       << ", \"mean_horizon\": " << horizon_sum / static_cast<double>(done) << ", \"threads\": " << threads
+       << ", \"particles\": " << particles << ", \"max_horizon\": " << max_horizon << ", \"batch\": " << c.batch
+       << ", \"rollout_samples\": " << c.rollout_samples << ", \"model_hidden\": " << c.model_hidden
+       << ", \"value_hidden\": " << c.value_hidden << ", \"dropout\": " << c.dropout << ", \"gamma\": " << c.gamma
+       << ", \"refit_dynamics_every\": " << c.refit_dynamics_every << "}";
+    std::printf("%s\n", js.str().c_str());
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  }
+  return 0;
+}
