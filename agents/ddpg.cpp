@@ -95,8 +95,7 @@ double DdpgAgent::train_step(const torch::Tensor& states, const torch::Tensor& a
 torch::Tensor DdpgAgent::value_samples(const torch::Tensor& states, int64_t k) {
   torch::NoGradGuard no_grad;
   const torch::Tensor x = torch::cat({states, policy(states)}, -1);
-  const torch::Tensor xk = x.unsqueeze(0).expand({k, x.size(0), x.size(1)});
-  return critic_->forward_masked(xk, critic_->sample_masks(k, rngs_.dropout)).squeeze(-1);
+  return critic_->forward_weight_samples(x, critic_->sample_masks(k, rngs_.dropout)).squeeze(-1);
 }
 
 Action DdpgAgent::act(const Eigen::VectorXf& observation) {

@@ -61,8 +61,7 @@ torch::Tensor DynaQAgent::q_values(const torch::Tensor& states) const {
 
 torch::Tensor DynaQAgent::value_samples(const torch::Tensor& states, int64_t k) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor x = states.unsqueeze(0).expand({k, states.size(0), states.size(1)});
-  return std::get<0>(q_->forward_masked(x, q_->sample_masks(k, rngs_.dropout)).max(2));
+  return std::get<0>(q_->forward_weight_samples(states, q_->sample_masks(k, rngs_.dropout)).max(2));
 }
 
 Action DynaQAgent::act(const Eigen::VectorXf& observation) {

@@ -16,3 +16,8 @@ target_compile_definitions(compare_agents PRIVATE AR_RETURNS_PLOT_SCRIPT="${CMAK
 
 # Speed of V-learning on the peer's workload (docs/performance.md).
 ar_add_main(bench_vlearning bench_vlearning.cpp)
+
+# Google Benchmark microbenchmarks of the hot pieces (docs/performance.md).
+find_package(benchmark REQUIRED)
+ar_add_main(bench_micro bench_micro.cpp)
+target_link_libraries(bench_micro PRIVATE benchmark::benchmark)

@@ -1,5 +1,8 @@
 #include "models/mlp.h"
 
+#include "models/kernels/fast_tanh.h"
+#include "models/kernels/mc_head.h"
+
 #include <torch/torch.h>
 
 #include <cmath>
@@ -7,6 +10,37 @@
 #include <stdexcept>
 
 namespace ar {
+namespace {
+
+torch::Tensor fast_tanh_into(const torch::Tensor& x, torch::Tensor out) {
+  kernels::fast_tanh(x.data_ptr<float>(), out.data_ptr<float>(), x.numel());
+  return out;
+}
+
+// tanh through kernels::fast_tanh, differentiable with torch's own tanh backward.
+struct FastTanh : public torch::autograd::Function<FastTanh> {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& x) {
+    const torch::Tensor c = x.contiguous();
+    torch::Tensor y = fast_tanh_into(c, torch::empty_like(c));
+    ctx->save_for_backward({y});
+    return y;
+  }
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grad) {
+    return {torch::tanh_backward(grad[0], ctx->get_saved_variables()[0])};
+  }
+};
+
+}  // namespace
+
+torch::Tensor activation(torch::Tensor x) {
+  if (x.scalar_type() != torch::kFloat32) return torch::tanh(x);
+  if (torch::GradMode::is_enabled() && x.requires_grad()) return FastTanh::apply(x);
+  // No autograd: overwrite a fresh contiguous result (the caller's temporary) in place.
+  if (x.is_contiguous() && x.use_count() == 1 && x.storage().use_count() == 1) return fast_tanh_into(x, x);
+  const torch::Tensor c = x.contiguous();
+  return fast_tanh_into(c, torch::empty_like(c));
+}
 
 void MlpOptions::validate() const {
   auto fail = [](const char* field, auto value, const char* expected) {
@@ -83,9 +117,9 @@ torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tens
       // The K particles share one input (an expanded [B, in] view) and dropout only acts after
       // the activation, so the first layer is the same for all of them: compute it once. The
       // [1, B, hidden] result regains its K rows from the [K, 1, hidden] mask.
-      h = torch::tanh(torch::nn::functional::linear(x[0], weights_[0], biases_[0])).unsqueeze(0);
+      h = activation(torch::nn::functional::linear(x[0], weights_[0], biases_[0])).unsqueeze(0);
     } else {
-      h = torch::tanh(torch::nn::functional::linear(h, weights_[i], biases_[i]));
+      h = activation(torch::nn::functional::linear(h, weights_[i], biases_[i]));
     }
     if (masks != nullptr) h = h * (*masks)[i];
   }
@@ -149,6 +183,100 @@ torch::Tensor MlpImpl::forward_masked(const torch::Tensor& x, const DropoutMasks
     per_particle.push_back(m.unsqueeze(1));
   }
   return run(x, &per_particle);
+}
+
+torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const DropoutMasks& masks) const {
+  check_input(x, "forward_weight_samples");
+  const auto n_layers = static_cast<size_t>(options_.hidden_layers());
+  const int64_t h_width = options_.hidden();
+  bool ok = x.dim() == 2 && masks.layers.size() == n_layers && masks.particles() >= 1;
+  for (const torch::Tensor& m : masks.layers) ok = ok && m.dim() == 2 && m.size(0) == masks.particles() && m.size(1) == h_width;
+  if (!ok) {
+    std::ostringstream os;
+    os << "Mlp::forward_weight_samples: input " << x.sizes() << " with " << masks.layers.size() << " mask layers";
+    for (const torch::Tensor& m : masks.layers) os << " " << m.sizes();
+    os << " is invalid; expected [B, " << options_.in() << "] and " << n_layers << " masks of [K, " << h_width << "]";
+    throw std::invalid_argument(os.str());
+  }
+  const int64_t k = masks.particles(), b = x.size(0);
+  const double p = options_.dropout();
+  if (n_layers < 2 || p == 0.0 || h_width < kSparseDropoutMinWidth) {
+    // run() computes the shared first layer once for the expanded view.
+    std::vector<torch::Tensor> per_particle;
+    for (const torch::Tensor& m : masks.layers) per_particle.push_back(m.unsqueeze(1));
+    return run(x.unsqueeze(0).expand({k, b, x.size(1)}), &per_particle);
+  }
+  {
+    int64_t macs = 0;
+    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
+    mlp_flop_counter() += 2 * macs * k * b * (torch::GradMode::is_enabled() ? 3 : 1);
+  }
+  const double scale = 1.0 / (1.0 - p);
+  // First layer, shared by all samples; the 1/(1-p) of every kept unit is folded in here.
+  const torch::Tensor& w1 = weights_[1];  // [H, H]
+  const bool autograd = torch::GradMode::is_enabled() && (x.requires_grad() || w1.requires_grad());
+  torch::Tensor a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));  // [B, H]
+  // In place only without autograd: tanh's backward needs its output unchanged.
+  a0 = autograd ? a0 * scale : a0.mul_(scale);
+  const torch::Tensor base = torch::addmm(biases_[1], a0, w1.t());  // [B, H]
+  const torch::Tensor& m0 = masks.layers[0];
+  if (n_layers == 2 && !autograd) {
+    // The paper's depth without autograd: one fused kernel finishes every sample and row.
+    const torch::Tensor m0c = m0.contiguous();
+    const float* mp = m0c.data_ptr<float>();
+    std::vector<int32_t> drop_idx;
+    std::vector<int64_t> drop_off(static_cast<size_t>(k) + 1, 0);
+    for (int64_t s = 0; s < k; ++s) {
+      for (int64_t j = 0; j < h_width; ++j) {
+        if (mp[s * h_width + j] == 0.0f) drop_idx.push_back(static_cast<int32_t>(j));
+      }
+      drop_off[static_cast<size_t>(s) + 1] = static_cast<int64_t>(drop_idx.size());
+    }
+    const torch::Tensor& w1t = transposed_hidden_weight();
+    const torch::Tensor w2 = weights_[2].contiguous(), b2 = biases_[2].contiguous();
+    const torch::Tensor m1 = masks.layers[1].contiguous();
+    torch::Tensor out = torch::empty({k, b, w2.size(0)});
+    kernels::mc_dropout_head(base.data_ptr<float>(), a0.data_ptr<float>(), b, h_width, w1t.data_ptr<float>(),
+                             drop_idx.data(), drop_off.data(), k, w2.data_ptr<float>(), m1.data_ptr<float>(),
+                             b2.data_ptr<float>(), w2.size(0), out.data_ptr<float>());
+    return out;
+  }
+  const torch::Tensor dropped = m0.eq(0);                                                                  // [K, H]
+  const int64_t dmax = dropped.sum(1).max().item<int64_t>();
+  torch::Tensor h;
+  if (dmax == 0) {
+    h = activation(base.clone()).unsqueeze(0).expand({k, b, h_width});
+  } else {
+    // Column indices of every sample's dropped units first (a stable sort puts the zeros of the
+    // mask in front), padded to the largest count; padding columns get weight 0 below.
+    const torch::Tensor order = std::get<1>(torch::sort(m0, /*stable=*/true, /*dim=*/1, /*descending=*/false)).narrow(1, 0, dmax);
+    const torch::Tensor real_drop = dropped.gather(1, order).to(torch::kFloat32);  // [K, dmax]
+    const torch::Tensor flat = order.reshape({-1});
+    const torch::Tensor g = a0.index_select(1, flat).view({b, k, dmax}).permute({1, 0, 2});  // [K, B, dmax]
+    const torch::Tensor wg = (w1.index_select(1, flat).view({h_width, k, dmax}) * real_drop.unsqueeze(0))
+                                 .permute({1, 2, 0});  // [K, dmax, H]
+    h = activation(torch::baddbmm(base.unsqueeze(0), g, wg, /*beta=*/1, /*alpha=*/-1));  // [K, B, H]
+  }
+  const size_t last = weights_.size() - 1;
+  for (size_t i = 2; i < last + 1; ++i) {
+    // The mask of hidden layer i-1 folded into the next weights: [K, out_i, H], one bmm.
+    const torch::Tensor w = weights_[i].unsqueeze(0) * masks.layers[i - 1].unsqueeze(1);
+    h = torch::baddbmm(biases_[i].view({1, 1, -1}), h, w.transpose(1, 2));
+    if (i < last) h = activation(std::move(h));
+  }
+  return h;
+}
+
+const torch::Tensor& MlpImpl::transposed_hidden_weight() const {
+  const torch::Tensor& w1 = weights_[1];
+  // Adam updates the weight in place, which bumps its version counter.
+  if (!w1t_.defined() || w1t_version_ != w1._version() || w1t_source_ != w1.data_ptr()) {
+    torch::NoGradGuard no_grad;
+    w1t_ = w1.t().contiguous();
+    w1t_version_ = w1._version();
+    w1t_source_ = w1.data_ptr();
+  }
+  return w1t_;
 }
 
 torch::Tensor one_hot_actions(const torch::Tensor& actions, int64_t n) {

@@ -69,6 +69,20 @@ class MlpImpl : public torch::nn::Module {
   /// MC-dropout pass with fixed per-particle masks: x [K, B, in] -> [K, B, out]; row (k, b) uses
   /// mask k. One batched op per layer, no loop over K. Throws when K or widths do not match.
   torch::Tensor forward_masked(const torch::Tensor& x, const DropoutMasks& masks) const;
+  /// K weight samples of the network applied to one batch: x [B, in] -> [K, B, out]; sample k
+  /// uses mask k for every row (the weight-sampling form of MC dropout, paper section 2.2).
+  /// Equals forward_masked(x expanded to [K, B, in], masks) up to float rounding, but computes
+  /// less: the first layer once for all samples, and the first hidden-to-hidden product once
+  /// plus, per sample, a correction over the units its mask drops (about p x hidden of them):
+  ///   W (m_k * h) = (1/(1-p)) (W h - W[:, D_k] h[D_k]),  D_k = units dropped by mask k,
+  /// so its multiply-adds fall from K x hidden^2 to (1 + K p) x hidden^2 per row. Nets narrower
+  /// than kSparseDropoutMinWidth take the dense path (the correction's bookkeeping costs more
+  /// than it saves there). With two hidden layers and no autograd the per-sample part runs in one
+  /// fused kernel (kernels/mc_head.h); otherwise in torch ops, which autograd can follow.
+  /// Throws when shapes or K do not match.
+  torch::Tensor forward_weight_samples(const torch::Tensor& x, const DropoutMasks& masks) const;
+  /// Narrowest hidden layer for which forward_weight_samples uses the dropped-unit correction.
+  static constexpr int64_t kSparseDropoutMinWidth = 64;
   /// Samples masks for K particles from `gen` (see DropoutMasks).
   DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
 
@@ -86,11 +100,23 @@ class MlpImpl : public torch::nn::Module {
   void check_input(const torch::Tensor& x, const char* who) const;
   torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
 
+  // weight(1) transposed for the MC-dropout kernel, recomputed when the weight changes. Not
+  // safe for concurrent forward passes on one Mlp (neither is anything else in a torch Module).
+  const torch::Tensor& transposed_hidden_weight() const;
+
   MlpOptions options_;
   std::vector<torch::Tensor> weights_;
   std::vector<torch::Tensor> biases_;
+  mutable torch::Tensor w1t_;
+  mutable int64_t w1t_version_ = -1;
+  mutable const void* w1t_source_ = nullptr;
 };
 TORCH_MODULE(Mlp);
+
+/// The hidden activation of every Mlp: tanh of float32 x through kernels::fast_tanh (at most
+/// 2 ulp from the exact tanh), differentiable (torch's tanh backward). Without autograd a
+/// contiguous x that nobody else holds is overwritten in place. Other dtypes use torch::tanh.
+torch::Tensor activation(torch::Tensor x);
 
 /// Matmul FLOPs of every Mlp pass made on the calling thread since it started (or since the
 /// caller last reset it): 2 x multiply-adds of the whole network per input row, x3 when autograd

@@ -237,8 +237,7 @@ torch::Tensor ValueModelImpl::samples(const torch::Tensor& states, int64_t sampl
   if (states.dim() != 2) bad_shapes("ValueModel::samples", {states}, "states [B, D]");
   check_states(states, "ValueModel::samples");
   // One mask per sample shared by all rows (weight-sampling MC dropout, as in predict_mc of f).
-  const torch::Tensor x = states.unsqueeze(0).expand({samples, states.size(0), states.size(1)});
-  return net_->forward_masked(x, net_->sample_masks(samples, gen)).squeeze(-1);
+  return net_->forward_weight_samples(states, net_->sample_masks(samples, gen)).squeeze(-1);
 }
 
 MeanVar ValueModelImpl::predict_mc(const torch::Tensor& states, int64_t samples, at::Generator& gen) const {

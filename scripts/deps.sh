@@ -13,6 +13,7 @@ PACKAGES=(
   libspdlog-dev         # logging
   libgtest-dev libgmock-dev  # unit tests
   libcli11-dev          # command-line parsing for the mains
+  libbenchmark-dev      # Google Benchmark microbenchmarks (experiments/bench_micro)
   python3               # independent CartPole reference used by one ctest
   gnuplot-nox           # PNG figures of the experiments (pngcairo terminal)
 )

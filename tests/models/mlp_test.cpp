@@ -123,6 +123,90 @@ TEST(Mlp, AnExpandedSharedInputGivesTheSameOutputsAsItsCopy) {
   EXPECT_TRUE(torch::allclose(shared, copied, 0, 1e-6));
 }
 
+// forward_weight_samples' dropped-unit correction against the dense per-sample pass it replaces.
+void expect_weight_samples_match_dense(MlpOptions o, int64_t k, int64_t b, uint64_t seed) {
+  Mlp net = make_mlp(o, seed);
+  at::Generator g = make_generator(seed + 100);
+  const torch::Tensor x = torch::randn({b, o.in()}, g);
+  const DropoutMasks masks = net->sample_masks(k, g);
+  const torch::Tensor dense = net->forward_masked(x.unsqueeze(0).expand({k, b, o.in()}).contiguous(), masks);
+  // With autograd recording the torch-op path runs; without it the fused kernel (2 layers).
+  for (bool grad : {true, false}) {
+    torch::AutoGradMode mode(grad);
+    const torch::Tensor fast = net->forward_weight_samples(x, masks);
+    ASSERT_EQ(fast.sizes(), dense.sizes());
+    EXPECT_TRUE(torch::allclose(fast, dense, 1e-5, 1e-5))
+        << "hidden " << o.hidden() << " layers " << o.hidden_layers() << " p " << o.dropout() << " grad " << grad
+        << ": max |diff| " << (fast - dense).abs().max().item<double>();
+  }
+}
+
+TEST(Mlp, WeightSamplesEqualTheDensePassForEveryDepthAndRate) {
+  for (int64_t layers : {1, 2, 3}) {
+    for (double p : {0.0, 0.05, 0.5}) {
+      expect_weight_samples_match_dense(MlpOptions(4, 1).hidden(256).hidden_layers(layers).dropout(p), 10, 33, 3);
+      expect_weight_samples_match_dense(MlpOptions(6, 3).hidden(64).hidden_layers(layers).dropout(p), 4, 7, 5);
+      expect_weight_samples_match_dense(MlpOptions(6, 4).hidden(8).hidden_layers(layers).dropout(p), 10, 5, 7);
+    }
+  }
+}
+
+TEST(Mlp, WeightSamplesHandleMasksThatDropNothingOrDifferentCounts) {
+  Mlp net = make_mlp(MlpOptions(4, 2).hidden(64).dropout(0.1));
+  at::Generator g = make_generator(23);
+  const torch::Tensor x = torch::randn({6, 4}, g);
+  DropoutMasks masks = net->sample_masks(3, g);
+  const double s = 1.0 / 0.9;
+  // Sample 0 drops nothing in layer 0, sample 1 drops 5 units, sample 2 drops exactly one.
+  masks.layers[0] = torch::full({3, 64}, s);
+  masks.layers[0][1].narrow(0, 10, 5).zero_();
+  masks.layers[0][2][63] = 0.0;
+  const torch::Tensor dense = net->forward_masked(x.unsqueeze(0).expand({3, 6, 4}).contiguous(), masks);
+  for (bool grad : {true, false}) {
+    torch::AutoGradMode mode(grad);
+    const torch::Tensor fast = net->forward_weight_samples(x, masks);
+    EXPECT_TRUE(torch::allclose(fast, dense, 1e-5, 1e-5)) << "grad " << grad << ": " << (fast - dense).abs().max().item<double>();
+  }
+  {
+    // The kernel caches weight(1) transposed: an in-place update of the weight must be seen.
+    torch::NoGradGuard no_grad;
+    const torch::Tensor before = net->forward_weight_samples(x, masks);
+    const_cast<torch::Tensor&>(net->weight(1)).mul_(0.5);
+    const torch::Tensor after = net->forward_weight_samples(x, masks);
+    const torch::Tensor dense_after = net->forward_masked(x.unsqueeze(0).expand({3, 6, 4}).contiguous(), masks);
+    EXPECT_FALSE(torch::allclose(before, after, 1e-5, 1e-5));
+    EXPECT_TRUE(torch::allclose(after, dense_after, 1e-5, 1e-5));
+  }
+  // No unit dropped anywhere: the correction is skipped and the result is still the dense one.
+  masks.layers[0] = torch::full({3, 64}, s);
+  EXPECT_TRUE(torch::allclose(net->forward_weight_samples(x, masks),
+                              net->forward_masked(x.unsqueeze(0).expand({3, 6, 4}).contiguous(), masks), 1e-5, 1e-5));
+}
+
+TEST(Mlp, WeightSamplesBackpropagateLikeTheDensePass) {
+  Mlp a = make_mlp(MlpOptions(4, 1).hidden(128).dropout(0.2), 31), b = make_mlp(MlpOptions(4, 1).hidden(128).dropout(0.2), 31);
+  at::Generator g = make_generator(37);
+  const torch::Tensor x = torch::randn({9, 4}, g);
+  const DropoutMasks masks = a->sample_masks(5, g);
+  a->forward_weight_samples(x, masks).square().sum().backward();
+  b->forward_masked(x.unsqueeze(0).expand({5, 9, 4}).contiguous(), masks).square().sum().backward();
+  for (size_t i = 0; i < a->num_linear_layers(); ++i) {
+    EXPECT_TRUE(torch::allclose(a->weight(i).grad(), b->weight(i).grad(), 1e-4, 1e-5)) << "layer " << i;
+    EXPECT_TRUE(torch::allclose(a->bias(i).grad(), b->bias(i).grad(), 1e-4, 1e-5)) << "layer " << i;
+  }
+}
+
+TEST(Mlp, WeightSamplesRejectBadShapes) {
+  Mlp net = make_mlp(MlpOptions(4, 1).hidden(64));
+  at::Generator g = make_generator(41);
+  const DropoutMasks masks = net->sample_masks(3, g);
+  EXPECT_THROW(net->forward_weight_samples(torch::zeros({2, 5, 4}), masks), std::invalid_argument);
+  EXPECT_THROW(net->forward_weight_samples(torch::zeros({2, 3}), masks), std::invalid_argument);
+  DropoutMasks bad = masks;
+  bad.layers[1] = torch::ones({2, 64});
+  EXPECT_THROW(net->forward_weight_samples(torch::zeros({2, 4}), bad), std::invalid_argument);
+}
+
 TEST(Mlp, FreshMasksDifferBetweenRows) {
   Mlp net = make_mlp(MlpOptions(3, 1).hidden(64).dropout(0.2));
   at::Generator g = make_generator(17);

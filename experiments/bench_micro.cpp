@@ -1,0 +1,134 @@
+// bench_micro: Google Benchmark microbenchmarks of the hot pieces of V-learning at the peer's
+// sizes (B = 32 start states, K = 10 particles, V 4-256-256-1, f and r 8 wide), one thread.
+//
+//   bench_micro                                   # all, timed
+//   bench_micro --benchmark_filter=Rollout        # a subset
+//   bench_micro --benchmark_min_time=0            # smoke: one short pass of each (CI)
+//
+// The agent behind every benchmark has first run 600 environment steps from seed 0, so the
+// replay, the models and the normalizers are those of a run in progress.
+#include "agents/vlearning.h"
+#include "envs/registry.h"
+#include "envs/termination.h"
+#include "framework/loop.h"
+#include "framework/runtime.h"
+#include "framework/seeding.h"
+
+#include <benchmark/benchmark.h>
+#include <torch/torch.h>
+
+#include <map>
+#include <memory>
+
+namespace {
+
+constexpr int64_t kBatch = 32, kParticles = 10;
+
+// One agent per strategy label, trained for a few hundred steps, built once per process.
+struct Fixture {
+  std::unique_ptr<ar::Env> env;
+  std::unique_ptr<ar::VLearningAgent> agent;
+  ar::TransitionBatch batch;
+};
+
+Fixture& fixture(const std::string& label) {
+  static std::map<std::string, std::unique_ptr<Fixture>> cache;
+  auto& f = cache[label];
+  if (!f) {
+    f = std::make_unique<Fixture>();
+    f->env = ar::make_env("CartPole-v1");
+    ar::VLearningConfig c;
+    c.refit_dynamics_every = 0;
+    c.rollout = ar::rollout_options_from_label(label).particles(kParticles);
+    const ar::RunRngs rngs(0);
+    f->agent = std::make_unique<ar::VLearningAgent>(c, f->env->observation_space(), f->env->action_space(),
+                                                    ar::termination_fn("CartPole-v1"), rngs);
+    ar::train(*f->env, *f->agent, ar::LoopOptions().episodes(1000).max_steps(600).env_seed(rngs.env_seed));
+    at::Generator g = ar::make_generator(7);
+    f->batch = f->agent->replay().sample(kBatch, g);
+  }
+  return *f;
+}
+
+void BM_ValueSamples(benchmark::State& state) {
+  // E[V] over K weight samples for B states: the expectation inside every Q(s, a).
+  Fixture& f = fixture("fixed5");
+  const torch::Tensor s = f.batch.next_states.repeat({state.range(0) / kBatch, 1});
+  at::Generator g = ar::make_generator(1);
+  torch::NoGradGuard no_grad;
+  for (auto _ : state) benchmark::DoNotOptimize(f.agent->value()->samples(s, kParticles, g));
+  state.SetItemsProcessed(state.iterations() * s.size(0));
+}
+BENCHMARK(BM_ValueSamples)->Arg(32)->Arg(64);
+
+void BM_ValueSamplesDense(benchmark::State& state) {
+  // The same K samples computed densely (K x B rows through every layer): the baseline of the
+  // dropped-unit correction in Mlp::forward_weight_samples.
+  Fixture& f = fixture("fixed5");
+  const torch::Tensor s = f.batch.next_states.repeat({state.range(0) / kBatch, 1});
+  const ar::Mlp& net = f.agent->value()->net();
+  at::Generator g = ar::make_generator(1);
+  torch::NoGradGuard no_grad;
+  for (auto _ : state) {
+    const ar::DropoutMasks m = net->sample_masks(kParticles, g);
+    benchmark::DoNotOptimize(net->forward_masked(s.unsqueeze(0).expand({kParticles, s.size(0), s.size(1)}), m));
+  }
+  state.SetItemsProcessed(state.iterations() * s.size(0));
+}
+BENCHMARK(BM_ValueSamplesDense)->Arg(32)->Arg(64);
+
+void BM_QValues(benchmark::State& state) {
+  // The greedy policy's Q(s, a) for B states and both actions (f, r and V expectations).
+  Fixture& f = fixture("fixed5");
+  for (auto _ : state) benchmark::DoNotOptimize(f.agent->q_values(f.batch.next_states));
+}
+BENCHMARK(BM_QValues);
+
+void rollout_bench(benchmark::State& state, const std::string& label, int64_t horizon) {
+  Fixture& f = fixture(label);
+  ar::RolloutOptions o = ar::rollout_options_from_label(label).particles(kParticles);
+  if (horizon > 0) o = ar::RolloutOptions().strategy(ar::RolloutStrategy::kFixed).horizon(horizon).particles(kParticles);
+  // The agent's rollout for its normalizer state; a fresh one for a different fixed horizon.
+  std::unique_ptr<ar::Rollout> own;
+  const ar::Rollout* rollout = &f.agent->rollout();
+  if (horizon > 0) {
+    own = std::make_unique<ar::Rollout>(o);
+    rollout = own.get();
+  }
+  at::Generator g = ar::make_generator(3);
+  const torch::Tensor active = f.batch.terminated.logical_not();
+  int64_t simulated = 0;
+  for (auto _ : state) {
+    const ar::RolloutResult r = rollout->run(f.batch.next_states, active, f.agent->rollout_models(), g);
+    simulated += r.size();
+  }
+  state.counters["simulated_per_rollout"] = benchmark::Counter(static_cast<double>(simulated), benchmark::Counter::kAvgIterations);
+}
+
+void BM_RolloutStep(benchmark::State& state) { rollout_bench(state, "fixed5", 1); }
+BENCHMARK(BM_RolloutStep);
+void BM_RolloutFixed5(benchmark::State& state) { rollout_bench(state, "fixed5", 0); }
+BENCHMARK(BM_RolloutFixed5);
+void BM_RolloutAdaptive(benchmark::State& state) { rollout_bench(state, "adaptive", 0); }
+BENCHMARK(BM_RolloutAdaptive);
+
+void BM_LearnStep(benchmark::State& state, const std::string& label) {
+  // One Algorithm 3 update (models, V on real data, rollout, V on simulated data).
+  Fixture& f = fixture(label);
+  for (auto _ : state) benchmark::DoNotOptimize(f.agent->update());
+}
+BENCHMARK_CAPTURE(BM_LearnStep, none, std::string("none"));
+BENCHMARK_CAPTURE(BM_LearnStep, fixed5, std::string("fixed5"));
+BENCHMARK_CAPTURE(BM_LearnStep, adaptive, std::string("adaptive"));
+BENCHMARK_CAPTURE(BM_LearnStep, adaptive_unnorm, std::string("adaptive-unnorm"));
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ar::configure_threads(1);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 2;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

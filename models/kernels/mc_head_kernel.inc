@@ -1,0 +1,97 @@
+// Body of the MC-dropout head kernel, included by mc_head_avx2.cpp and mc_head_generic.cpp (see
+// mc_head.h for the contract). Internal linkage only, so the two builds never merge at link time.
+// The inner loops run over one contiguous hidden row and have no branches: the compiler
+// vectorises them.
+#include "models/kernels/tanh_kernel.inc"
+
+#include <cstddef>
+#include <cstring>
+#include <cstdint>
+#include <vector>
+
+namespace {
+
+// Eight partial sums so that the vectoriser may keep them in one register (a plain running sum
+// would need -ffast-math to be reordered).
+inline float dot(const float* __restrict x, const float* __restrict y, int64_t n) {
+  float part[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  int64_t j = 0;
+  for (; j + 8 <= n; j += 8) {
+    for (int l = 0; l < 8; ++l) part[l] += x[j + l] * y[j + l];
+  }
+  float s = ((part[0] + part[4]) + (part[1] + part[5])) + ((part[2] + part[6]) + (part[3] + part[7]));
+  for (; j < n; ++j) s += x[j] * y[j];
+  return s;
+}
+
+// y -= c * x over n floats. Restrict parameters (not locals) are what GCC trusts when it decides
+// that y and x do not overlap; without them it ran the scalar fallback of the loop.
+inline void sub_scaled(float* __restrict y, const float* __restrict x, float c, int64_t n) {
+  for (int64_t j = 0; j < n; ++j) y[j] -= c * x[j];
+}
+
+inline void mul_into(float* __restrict d, const float* __restrict x, const float* __restrict y, int64_t n) {
+  for (int64_t j = 0; j < n; ++j) d[j] = x[j] * y[j];
+}
+
+constexpr int64_t kChunk = 64;  // hidden units per register block (8 AVX2 registers)
+
+inline float dot_chunk(const float* __restrict x, const float* __restrict y) {
+  float part[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  for (int64_t j = 0; j < kChunk; j += 8) {
+    for (int l = 0; l < 8; ++l) part[l] += x[j + l] * y[j + l];
+  }
+  return ((part[0] + part[4]) + (part[1] + part[5])) + ((part[2] + part[6]) + (part[3] + part[7]));
+}
+
+// One row of one sample: hidden units in blocks of kChunk that stay in registers from the base
+// value through the dropped-unit corrections and the tanh to the output dot products.
+inline void head_row_blocked(const float* __restrict base_b, const float* __restrict a0_b, int64_t h,
+                             const float* __restrict w1t, const int32_t* __restrict dk, int64_t nd,
+                             const float* __restrict wm, int64_t out_dim, float* __restrict sums) {
+  for (int64_t o = 0; o < out_dim; ++o) sums[o] = 0.0f;
+  for (int64_t j0 = 0; j0 < h; j0 += kChunk) {
+    float t[kChunk];
+    for (int64_t l = 0; l < kChunk; ++l) t[l] = base_b[j0 + l];
+    for (int64_t i = 0; i < nd; ++i) {
+      const float c = a0_b[dk[i]];
+      const float* __restrict w = w1t + static_cast<int64_t>(dk[i]) * h + j0;
+      for (int64_t l = 0; l < kChunk; ++l) t[l] -= c * w[l];
+    }
+    for (int64_t l = 0; l < kChunk; ++l) t[l] = tanh_one(t[l]);
+    for (int64_t o = 0; o < out_dim; ++o) sums[o] += dot_chunk(t, wm + o * h + j0);
+  }
+}
+
+void mc_head_impl(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
+                  const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
+                  const float* mask_last, const float* b_out, int64_t out_dim, float* out) {
+  std::vector<float> acc(static_cast<size_t>(h));
+  std::vector<float> wm(static_cast<size_t>(out_dim * h));
+  std::vector<float> sums(static_cast<size_t>(out_dim));
+  float* a = acc.data();
+  const bool blocked = h % kChunk == 0;
+  for (int64_t k = 0; k < k_samples; ++k) {
+    // Output weights with sample k's last mask folded in: wm[o, j] = w_out[o, j] * mask[k, j].
+    const float* m = mask_last + k * h;
+    for (int64_t o = 0; o < out_dim; ++o) mul_into(wm.data() + o * h, w_out + o * h, m, h);
+    const int32_t* dk = drop_idx + drop_off[k];
+    const int64_t nd = drop_off[k + 1] - drop_off[k];
+    for (int64_t b = 0; b < b_rows; ++b) {
+      const float* a0_b = a0 + b * h;
+      float* o_kb = out + (k * b_rows + b) * out_dim;
+      if (blocked) {
+        head_row_blocked(base + b * h, a0_b, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
+        for (int64_t o = 0; o < out_dim; ++o) o_kb[o] = sums[o] + b_out[o];
+        continue;
+      }
+      std::memcpy(a, base + b * h, static_cast<size_t>(h) * sizeof(float));
+      // Remove the dropped units' contributions: W (m * x) = W x - W[:, D] x[D] (scale folded in a0).
+      for (int64_t i = 0; i < nd; ++i) sub_scaled(a, w1t + static_cast<int64_t>(dk[i]) * h, a0_b[dk[i]], h);
+      tanh_loop_inplace(a, static_cast<long>(h));
+      for (int64_t o = 0; o < out_dim; ++o) o_kb[o] = dot(a, wm.data() + o * h, h) + b_out[o];
+    }
+  }
+}
+
+}  // namespace
