@@ -14,7 +14,7 @@
 #include "framework/seeding.h"
 #include "models/mlp.h"
 
-#include <torch/optim/adam.h>
+#include "models/training.h"
 
 #include <memory>
 
@@ -95,7 +95,7 @@ class DdpgAgent final : public Agent {
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;
   Mlp actor_{nullptr}, actor_target_{nullptr}, critic_{nullptr}, critic_target_{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt_actor_, opt_critic_;
+  std::unique_ptr<Adam> opt_actor_, opt_critic_;
   ReplayBuffer replay_;
   Rollout rollout_;
   RolloutModels models_;

@@ -14,7 +14,7 @@
 #include "framework/seeding.h"
 #include "models/mlp.h"
 
-#include <torch/optim/adam.h>
+#include "models/training.h"
 
 #include <memory>
 
@@ -90,7 +90,7 @@ class DynaQAgent final : public Agent {
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;
   Mlp q_{nullptr}, q_target_{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt_q_;
+  std::unique_ptr<Adam> opt_q_;
   ReplayBuffer replay_;
   Rollout rollout_;
   RolloutModels models_;

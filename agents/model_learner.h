@@ -9,7 +9,7 @@
 #include "models/models.h"
 
 #include <ATen/core/Generator.h>
-#include <torch/optim/adam.h>
+#include "models/training.h"
 
 #include <functional>
 #include <memory>
@@ -59,7 +59,7 @@ class ModelLearner {
   std::function<torch::Tensor(const torch::Tensor&)> encode_;
   DynamicsModel f_{nullptr};
   RewardModel r_{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt_f_, opt_r_;
+  std::unique_ptr<Adam> opt_f_, opt_r_;
   int64_t last_refit_ = -1;
 };
 

@@ -19,7 +19,7 @@
 #include "framework/seeding.h"
 #include "models/models.h"
 
-#include <torch/optim/adam.h>
+#include "models/training.h"
 
 #include <memory>
 
@@ -118,7 +118,7 @@ class VLearningAgent final : public Agent {
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;  // f and r
   ValueModel v_{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt_v_;
+  std::unique_ptr<Adam> opt_v_;
   ReplayBuffer replay_;
   Rollout rollout_;
   RolloutModels models_;

@@ -102,7 +102,7 @@ class TutorialAgent final : public ar::Agent {
   ar::Rollout rollout_;
   std::unique_ptr<ar::ModelLearner> model_;
   ar::Mlp q_{nullptr};
-  std::unique_ptr<torch::optim::Adam> opt_;
+  std::unique_ptr<ar::Adam> opt_;
   ar::RolloutModels callbacks_;
   double epsilon_ = 1.0;
   int64_t steps_ = 0;

@@ -118,6 +118,10 @@ TORCH_MODULE(Mlp);
 /// contiguous x that nobody else holds is overwritten in place. Other dtypes use torch::tanh.
 torch::Tensor activation(torch::Tensor x);
 
+/// An inverted-dropout mask of `shape`: each entry independently 1 / keep with probability keep
+/// (to within 2^-32), else 0, drawn from `gen` (a CPU generator). keep in (0, 1].
+torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& gen);
+
 /// Matmul FLOPs of every Mlp pass made on the calling thread since it started (or since the
 /// caller last reset it): 2 x multiply-adds of the whole network per input row, x3 when autograd
 /// records the pass (forward + backward), the PyTorch peer's convention. The count is nominal:

@@ -2,18 +2,59 @@
 
 #include <torch/torch.h>
 
+#include <cmath>
 #include <stdexcept>
 
 namespace ar {
 
-std::unique_ptr<torch::optim::Adam> make_adam(torch::nn::Module& module, double lr) {
+Adam::Adam(torch::nn::Module& module, double lr) : lr_(lr) {
+  if (!(lr > 0.0)) throw std::invalid_argument("Adam: lr = " + std::to_string(lr) + " is invalid; expected > 0");
+  std::vector<torch::Tensor> params = module.parameters();
+  int64_t total = 0;
+  for (const torch::Tensor& p : params) total += p.numel();
+  torch::NoGradGuard no_grad;
+  flat_param_ = torch::empty({total});
+  flat_grad_ = torch::zeros({total});
+  exp_avg_ = torch::zeros({total});
+  exp_avg_sq_ = torch::zeros({total});
+  int64_t offset = 0;
+  for (torch::Tensor& p : params) {
+    if (p.scalar_type() != torch::kFloat32) {
+      throw std::invalid_argument("Adam: a parameter of dtype " + std::string(p.dtype().name()) +
+                                  " is invalid; expected float32");
+    }
+    const int64_t n = p.numel();
+    torch::Tensor view = flat_param_.narrow(0, offset, n).view(p.sizes());
+    view.copy_(p.detach());
+    p.set_data(view);
+    p.mutable_grad() = flat_grad_.narrow(0, offset, n).view(p.sizes());
+    offset += n;
+  }
+}
+
+void Adam::zero_grad() { flat_grad_.zero_(); }
+
+void Adam::step() {
+  torch::NoGradGuard no_grad;
+  const double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
+  ++step_;
+  const double bias_correction1 = 1.0 - std::pow(beta1, static_cast<double>(step_));
+  const double bias_correction2 = 1.0 - std::pow(beta2, static_cast<double>(step_));
+  // torch::optim::Adam's arithmetic, op for op, on the flat vectors.
+  exp_avg_.mul_(beta1).add_(flat_grad_, 1.0 - beta1);
+  exp_avg_sq_.mul_(beta2).addcmul_(flat_grad_, flat_grad_, 1.0 - beta2);
+  const torch::Tensor denom = (exp_avg_sq_.sqrt() / std::sqrt(bias_correction2)).add_(eps);
+  flat_param_.addcdiv_(exp_avg_, denom, -lr_ / bias_correction1);
+}
+
+std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr) {
   if (!(lr > 0.0)) {
     throw std::invalid_argument("make_adam: lr = " + std::to_string(lr) + " is invalid; expected > 0");
   }
-  return std::make_unique<torch::optim::Adam>(module.parameters(), torch::optim::AdamOptions(lr));
+  return std::make_unique<Adam>(module, lr);
 }
 
-double optimize(torch::optim::Optimizer& optimizer, const torch::Tensor& loss) {
+double optimize(Adam& optimizer, const torch::Tensor& loss) {
   optimizer.zero_grad();
   loss.backward();
   optimizer.step();

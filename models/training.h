@@ -3,18 +3,50 @@
 /// Small training helpers shared by agents.
 
 #include <torch/nn/module.h>
-#include <torch/optim/adam.h>
 #include <torch/types.h>
 
 #include <memory>
 
 namespace ar {
 
+/// Adam (Kingma & Ba 2015) with torch::optim::Adam's defaults and arithmetic (betas 0.9 and
+/// 0.999, eps 1e-8, no weight decay, no amsgrad) over every parameter of one module, stepped as
+/// one flat vector. The constructor moves the parameters and their gradients into two
+/// contiguous buffers (each parameter becomes a view of its slice, values unchanged), so a step
+/// is six tensor ops whatever the number of parameter tensors; torch's Adam spends about ten
+/// small ops per tensor, which dominated the step of the 8-wide f and r. Gradients accumulate
+/// into the flat buffer because they are kept defined: zero_grad() zeroes them instead of
+/// resetting them. One difference from torch's Adam: a parameter that received no gradient is
+/// stepped with a zero gradient rather than skipped. Not copyable (the module's parameters
+/// point into its buffers).
+class Adam {
+ public:
+  /// lr > 0, else std::invalid_argument.
+  Adam(torch::nn::Module& module, double lr);
+  Adam(const Adam&) = delete;
+  Adam& operator=(const Adam&) = delete;
+
+  /// Zeroes every gradient (in place; they stay views of the flat buffer).
+  void zero_grad();
+  /// One Adam step from the current gradients.
+  void step();
+
+  double lr() const { return lr_; }
+  int64_t steps() const { return step_; }
+  /// The flat parameter vector [P] that every parameter is a view of.
+  const torch::Tensor& flat_parameters() const { return flat_param_; }
+
+ private:
+  double lr_;
+  int64_t step_ = 0;
+  torch::Tensor flat_param_, flat_grad_, exp_avg_, exp_avg_sq_;
+};
+
 /// Adam over all parameters of `module` with learning rate `lr` (> 0, else std::invalid_argument).
-std::unique_ptr<torch::optim::Adam> make_adam(torch::nn::Module& module, double lr);
+std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr);
 
 /// zero_grad, backward on `loss` (a scalar), one optimizer step. Returns the loss value.
-double optimize(torch::optim::Optimizer& optimizer, const torch::Tensor& loss);
+double optimize(Adam& optimizer, const torch::Tensor& loss);
 
 /// target <- source for every parameter and buffer (same architecture, else std::invalid_argument).
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);

@@ -1,0 +1,69 @@
+// ar::Adam against torch::optim::Adam, and the flat-buffer bookkeeping it relies on.
+#include "framework/seeding.h"
+#include "models/mlp.h"
+#include "models/training.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+namespace ar {
+namespace {
+
+TEST(Adam, StepsExactlyLikeTorchAdam) {
+  at::Generator ga = make_generator(3), gb = make_generator(3), gx = make_generator(4);
+  Mlp a(MlpOptions(5, 2).hidden(16), ga), b(MlpOptions(5, 2).hidden(16), gb);
+  Adam ours(*a, 1e-2);
+  torch::optim::Adam theirs(b->parameters(), torch::optim::AdamOptions(1e-2));
+  for (int step = 0; step < 25; ++step) {
+    const torch::Tensor x = torch::randn({8, 5}, gx), y = torch::randn({8, 2}, gx);
+    ours.zero_grad();
+    torch::mse_loss(a->forward(x), y).backward();
+    ours.step();
+    theirs.zero_grad();
+    torch::mse_loss(b->forward(x), y).backward();
+    theirs.step();
+  }
+  const auto pa = a->parameters(), pb = b->parameters();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t i = 0; i < pa.size(); ++i) {
+    EXPECT_TRUE(torch::equal(pa[i], pb[i])) << "parameter " << i << ": max |diff| "
+                                            << (pa[i] - pb[i]).abs().max().item<double>();
+  }
+  EXPECT_EQ(ours.steps(), 25);
+}
+
+TEST(Adam, ParametersBecomeViewsOfOneBufferWithTheirValuesKept) {
+  at::Generator g = make_generator(5);
+  Mlp net(MlpOptions(3, 1).hidden(4), g);
+  std::vector<torch::Tensor> before;
+  for (const torch::Tensor& p : net->parameters()) before.push_back(p.detach().clone());
+  Adam opt(*net, 1e-3);
+  int64_t total = 0;
+  const auto params = net->parameters();
+  for (size_t i = 0; i < params.size(); ++i) {
+    EXPECT_TRUE(torch::equal(params[i], before[i]));
+    EXPECT_EQ(params[i].data_ptr<float>(), opt.flat_parameters().data_ptr<float>() + total);
+    total += params[i].numel();
+  }
+  EXPECT_EQ(opt.flat_parameters().numel(), total);
+  // zero_grad keeps the gradients defined (and zero), so backward accumulates into the buffer.
+  opt.zero_grad();
+  for (const torch::Tensor& p : params) {
+    ASSERT_TRUE(p.grad().defined());
+    EXPECT_EQ(p.grad().abs().sum().item<double>(), 0.0);
+  }
+  net->forward(torch::ones({2, 3})).sum().backward();
+  double norm = 0;
+  for (const torch::Tensor& p : params) norm += p.grad().abs().sum().item<double>();
+  EXPECT_GT(norm, 0.0);
+}
+
+TEST(Adam, RejectsABadLearningRate) {
+  at::Generator g = make_generator(0);
+  Mlp net(MlpOptions(3, 1), g);
+  EXPECT_THROW(Adam(*net, 0.0), std::invalid_argument);
+  EXPECT_THROW(make_adam(*net, -1.0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ar
