@@ -68,7 +68,7 @@ torch::Tensor VLearningAgent::q_values(const torch::Tensor& states) {
   const int64_t b = states.size(0), n = n_actions_, k = config_.rollout.particles_;
   // Every (state, action) pair as one row: [B * n, D] and [B * n, n].
   const torch::Tensor s = states.unsqueeze(1).expand({b, n, state_dim_}).reshape({b * n, state_dim_});
-  const torch::Tensor a = one_hot_actions(torch::arange(n, torch::kLong).repeat({b}), n);
+  const torch::Tensor a = torch::eye(n).repeat({b, 1});  // one-hot rows 0..n-1, B times
   const torch::Tensor s_next = model_->dynamics()->predict_mc(s, a, k, rngs_.dropout).mean;
   const torch::Tensor r = model_->reward()->predict(s, a, s_next);
   torch::Tensor v = v_->samples(s_next, k, rngs_.dropout).mean(0);

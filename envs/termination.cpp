@@ -26,12 +26,19 @@ void check_obs(const torch::Tensor& obs, int64_t dim, const char* who) {
 torch::Tensor cartpole_terminal(const torch::Tensor& obs) {
   check_obs(obs, 4, "cartpole_terminal");
   using C = CartPoleConstants;
-  // Widen before comparing: a float32 comparison would round the thresholds to float.
-  const torch::Tensor s = obs.to(torch::kDouble);
-  const torch::Tensor x = s.select(1, 0);
-  const torch::Tensor theta = s.select(1, 2);
-  return x.lt(-C::kXThreshold) | x.gt(C::kXThreshold) | theta.lt(-C::kThetaThresholdRadians) |
-         theta.gt(C::kThetaThresholdRadians);
+  // Widen before comparing: a float32 comparison would round the thresholds to float. One loop
+  // instead of ten tensor ops: the rollout calls this at every step.
+  const torch::Tensor s = obs.to(torch::kDouble).contiguous();
+  const int64_t n = s.size(0);
+  torch::Tensor out = torch::empty({n}, torch::kBool);
+  const double* p = s.data_ptr<double>();
+  bool* o = out.data_ptr<bool>();
+  for (int64_t i = 0; i < n; ++i) {
+    const double x = p[4 * i], theta = p[4 * i + 2];
+    o[i] = x < -C::kXThreshold || x > C::kXThreshold || theta < -C::kThetaThresholdRadians ||
+           theta > C::kThetaThresholdRadians;
+  }
+  return out;
 }
 
 torch::Tensor acrobot_terminal(const torch::Tensor& obs) {

@@ -222,8 +222,11 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       const torch::Tensor idx = alive.nonzero().squeeze(1);  // rows still rolling out, [n]
       if (idx.size(0) == 0) break;
       steps_run = t + 1;
-      const torch::Tensor s_t = mean.index_select(0, idx);
-      const torch::Tensor p_t = particles.index_select(1, idx);
+      // All B rows alive (the common case once few sampled transitions are terminal): no gathers
+      // or scatters. `mean` and the kept tensors may alias; nothing below updates them in place.
+      const bool full = idx.size(0) == b;
+      const torch::Tensor s_t = full ? mean : mean.index_select(0, idx);
+      const torch::Tensor p_t = full ? particles : particles.index_select(1, idx);
       const torch::Tensor a_t = models.policy(s_t);
       const torch::Tensor a_enc = models.encode_action(a_t);
       const torch::Tensor out = models.dynamics(p_t, a_enc, masks);  // [K, n, D]
@@ -249,28 +252,42 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       const torch::Tensor term = models.terminal(mu);
 
       // The transition whose stop test fires is not kept (Algorithm 2, lines 15-19).
-      const torch::Tensor kept = keep.nonzero().squeeze(1);
-      if (kept.size(0) > 0) {
-        s_parts.push_back(s_t.index_select(0, kept));
-        a_parts.push_back(a_t.index_select(0, kept));
-        r_parts.push_back(r_t.index_select(0, kept));
-        s2_parts.push_back(mu.index_select(0, kept));
-        term_parts.push_back(term.index_select(0, kept));
-        idx_parts.push_back(idx.index_select(0, kept));
-        step_parts.push_back(torch::full({kept.size(0)}, t, torch::kLong));
+      if (keep.all().item<bool>()) {
+        s_parts.push_back(s_t);
+        a_parts.push_back(a_t);
+        r_parts.push_back(r_t);
+        s2_parts.push_back(mu);
+        term_parts.push_back(term);
+        idx_parts.push_back(idx);
+        step_parts.push_back(torch::full({idx.size(0)}, t, torch::kLong));
+      } else {
+        const torch::Tensor kept = keep.nonzero().squeeze(1);
+        if (kept.size(0) > 0) {
+          s_parts.push_back(s_t.index_select(0, kept));
+          a_parts.push_back(a_t.index_select(0, kept));
+          r_parts.push_back(r_t.index_select(0, kept));
+          s2_parts.push_back(mu.index_select(0, kept));
+          term_parts.push_back(term.index_select(0, kept));
+          idx_parts.push_back(idx.index_select(0, kept));
+          step_parts.push_back(torch::full({kept.size(0)}, t, torch::kLong));
+        }
       }
       if (!action_template.defined()) action_template = a_t.narrow(0, 0, 0);
-      res.horizon.index_add_(0, idx, keep.to(torch::kLong));
-
-      if (options_.resample_) {
-        // Noise for all B rows, then the active ones: row b's draws do not depend on the others.
-        const torch::Tensor noise = torch::randn({k, b, d}, gen).index_select(1, idx);
-        particles.index_copy_(1, idx, mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise);
+      const torch::Tensor next_alive = keep.logical_and(term.logical_not());
+      // Noise for all B rows, then the active ones: row b's draws do not depend on the others.
+      const torch::Tensor noise = options_.resample_ ? torch::randn({k, b, d}, gen) : torch::Tensor();
+      if (full) {
+        res.horizon.add_(keep.to(torch::kLong));
+        particles = options_.resample_ ? mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise : out;
+        mean = mu;
+        alive = next_alive;
       } else {
-        particles.index_copy_(1, idx, out);
+        res.horizon.index_add_(0, idx, keep.to(torch::kLong));
+        particles = particles.index_copy(
+            1, idx, options_.resample_ ? mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise.index_select(1, idx) : out);
+        mean = mean.index_copy(0, idx, mu);
+        alive = alive.index_copy(0, idx, next_alive);
       }
-      mean.index_copy_(0, idx, mu);
-      alive.index_copy_(0, idx, keep.logical_and(term.logical_not()));
     }
   }
 
