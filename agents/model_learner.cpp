@@ -49,8 +49,8 @@ void ModelLearner::maybe_refit(int64_t env_step, const ReplayBuffer& replay) {
 
 void ModelLearner::train(const TransitionBatch& b, at::Generator& gen) {
   const torch::Tensor a = encode_(b.actions);
-  optimize(*opt_f_, f_->loss(b.states, a, b.next_states, gen));
-  optimize(*opt_r_, r_->loss(b.states, a, b.next_states, b.rewards, gen));
+  optimize(*opt_f_, [&] { return f_->loss_backward(b.states, a, b.next_states, gen); });
+  optimize(*opt_r_, [&] { return r_->loss_backward(b.states, a, b.next_states, b.rewards, gen); });
 }
 
 RolloutModels ModelLearner::rollout_callbacks() const {

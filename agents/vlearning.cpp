@@ -97,7 +97,7 @@ torch::Tensor VLearningAgent::value_targets(const torch::Tensor& rewards, const 
 double VLearningAgent::train_value(const torch::Tensor& states, const torch::Tensor& rewards,
                                    const torch::Tensor& next_states, const torch::Tensor& terminal) {
   const torch::Tensor y = value_targets(rewards, next_states, terminal);
-  return optimize(*opt_v_, v_->loss(states, y, rngs_.dropout));
+  return optimize(*opt_v_, [&] { return v_->loss_backward(states, y, rngs_.dropout); });
 }
 
 UpdateInfo VLearningAgent::update() {

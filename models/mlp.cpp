@@ -164,6 +164,55 @@ torch::Tensor MlpImpl::forward_sampled(const torch::Tensor& x, at::Generator& ge
   return run(x, &masks);
 }
 
+double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target, at::Generator& gen) {
+  check_input(x, "mse_backward");
+  if (x.dim() != 2 || target.dim() != 2 || target.size(0) != x.size(0) || target.size(1) != options_.out()) {
+    std::ostringstream os;
+    os << "Mlp::mse_backward: input " << x.sizes() << " and target " << target.sizes() << " are invalid; expected [N, "
+       << options_.in() << "] and [N, " << options_.out() << "]";
+    throw std::invalid_argument(os.str());
+  }
+  torch::NoGradGuard no_grad;
+  const int64_t n = x.size(0);
+  const size_t hidden = weights_.size() - 1;
+  {
+    int64_t macs = 0;
+    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
+    mlp_flop_counter() += 2 * macs * n * 3;
+  }
+  // The same draws, in the same order, as forward_sampled.
+  std::vector<torch::Tensor> masks;
+  if (options_.dropout() > 0.0) {
+    for (size_t i = 0; i < hidden; ++i) masks.push_back(dropout_mask({n, options_.hidden()}, 1.0 - options_.dropout(), gen));
+  }
+  // h[l]: input of linear layer l; act[l]: tanh output of hidden layer l (h[l + 1] = act[l] * mask).
+  std::vector<torch::Tensor> h(hidden + 1), act(hidden);
+  h[0] = x;
+  for (size_t l = 0; l < hidden; ++l) {
+    act[l] = activation(torch::addmm(biases_[l], h[l], weights_[l].t()));
+    h[l + 1] = masks.empty() ? act[l] : act[l] * masks[l];
+  }
+  const torch::Tensor diff = torch::addmm(biases_[hidden], h[hidden], weights_[hidden].t()) - target;
+  const double loss = diff.square().mean().item<double>();
+  const auto accumulate = [](const torch::Tensor& p, torch::Tensor g) {
+    if (p.grad().defined()) {
+      const_cast<torch::Tensor&>(p).mutable_grad().add_(g);
+    } else {
+      const_cast<torch::Tensor&>(p).mutable_grad() = std::move(g);
+    }
+  };
+  torch::Tensor dz = diff * (2.0 / static_cast<double>(diff.numel()));  // d loss / d output
+  for (size_t l = hidden + 1; l-- > 0;) {
+    accumulate(weights_[l], dz.t().mm(h[l]));
+    accumulate(biases_[l], dz.sum(0));
+    if (l == 0) break;
+    torch::Tensor dh = dz.mm(weights_[l]);
+    if (!masks.empty()) dh.mul_(masks[l - 1]);
+    dz = torch::tanh_backward(dh, act[l - 1]);
+  }
+  return loss;
+}
+
 DropoutMasks MlpImpl::sample_masks(int64_t particles, at::Generator& gen) const {
   if (particles < 1) {
     throw std::invalid_argument("Mlp::sample_masks: particles = " + std::to_string(particles) +

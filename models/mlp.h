@@ -83,6 +83,12 @@ class MlpImpl : public torch::nn::Module {
   torch::Tensor forward_weight_samples(const torch::Tensor& x, const DropoutMasks& masks) const;
   /// Narrowest hidden layer for which forward_weight_samples uses the dropped-unit correction.
   static constexpr int64_t kSparseDropoutMinWidth = 64;
+  /// Training pass without autograd: forward_sampled(x) with fresh masks (the same draws from
+  /// `gen`), the mean-squared-error loss against `target`, and its gradient computed by hand and
+  /// added to every parameter's grad (defined if it was not), exactly what
+  /// mse_loss(forward_sampled(x, gen), target).backward() does, in about half the tensor ops
+  /// and without the autograd engine. x [N, in], target [N, out] -> the loss.
+  double mse_backward(const torch::Tensor& x, const torch::Tensor& target, at::Generator& gen);
   /// Samples masks for K particles from `gen` (see DropoutMasks).
   DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
 

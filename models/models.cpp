@@ -155,6 +155,17 @@ torch::Tensor DynamicsModelImpl::loss(const torch::Tensor& states, const torch::
   return torch::mse_loss(net_->forward_sampled(x, gen), target);
 }
 
+double DynamicsModelImpl::loss_backward(const torch::Tensor& states, const torch::Tensor& actions,
+                                        const torch::Tensor& next_states, at::Generator& gen) {
+  if (states.dim() != 2 || states.sizes() != next_states.sizes()) {
+    bad_shapes("DynamicsModel::loss_backward", {states, actions, next_states},
+               "states [N, D], actions [N, A], next_states [N, D]");
+  }
+  torch::NoGradGuard no_grad;
+  const torch::Tensor x = inputs(states, actions, "DynamicsModel::loss_backward");
+  return net_->mse_backward(x, target_norm_->normalize(next_states - states), gen);
+}
+
 // ---------------------------------------------------------------------------------------------
 // RewardModel
 
@@ -199,6 +210,17 @@ torch::Tensor RewardModelImpl::loss(const torch::Tensor& states, const torch::Te
                "states [N, D], actions [N, A], next_states [N, D], rewards [N]");
   }
   return torch::mse_loss(predict_sampled(states, actions, next_states, gen), rewards.to(torch::kFloat32));
+}
+
+double RewardModelImpl::loss_backward(const torch::Tensor& states, const torch::Tensor& actions,
+                                      const torch::Tensor& next_states, const torch::Tensor& rewards,
+                                      at::Generator& gen) {
+  if (states.dim() != 2 || rewards.dim() != 1 || rewards.size(0) != states.size(0)) {
+    bad_shapes("RewardModel::loss_backward", {states, actions, next_states, rewards},
+               "states [N, D], actions [N, A], next_states [N, D], rewards [N]");
+  }
+  return net_->mse_backward(inputs(states, actions, next_states, "RewardModel::loss_backward"),
+                            rewards.to(torch::kFloat32).unsqueeze(1), gen);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -256,6 +278,14 @@ torch::Tensor ValueModelImpl::loss(const torch::Tensor& states, const torch::Ten
     bad_shapes("ValueModel::loss", {states, targets}, "states [N, D] and targets [N]");
   }
   return torch::mse_loss(predict_sampled(states, gen), targets.to(torch::kFloat32));
+}
+
+double ValueModelImpl::loss_backward(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) {
+  if (states.dim() != 2 || targets.dim() != 1 || targets.size(0) != states.size(0)) {
+    bad_shapes("ValueModel::loss_backward", {states, targets}, "states [N, D] and targets [N]");
+  }
+  check_states(states, "ValueModel::loss_backward");
+  return net_->mse_backward(states, targets.to(torch::kFloat32).unsqueeze(1), gen);
 }
 
 }  // namespace ar

@@ -104,6 +104,11 @@ class DynamicsModelImpl : public torch::nn::Module {
   torch::Tensor loss(const torch::Tensor& states, const torch::Tensor& actions,
                      const torch::Tensor& next_states, at::Generator& gen) const;
 
+  /// loss() and its backward in one pass without autograd (Mlp::mse_backward): adds the
+  /// gradient to the parameters' grads and returns the loss. Shapes as loss().
+  double loss_backward(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& next_states,
+                       at::Generator& gen);
+
   const DynamicsModelOptions& options() const { return options_; }
   const Mlp& net() const { return net_; }
   const Normalizer& input_normalizer() const { return input_norm_; }
@@ -134,6 +139,10 @@ class RewardModelImpl : public torch::nn::Module {
                      const torch::Tensor& next_states, const torch::Tensor& rewards,
                      at::Generator& gen) const;
 
+  /// loss() and its backward without autograd (Mlp::mse_backward); returns the loss.
+  double loss_backward(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& next_states,
+                       const torch::Tensor& rewards, at::Generator& gen);
+
   const RewardModelOptions& options() const { return options_; }
   const Mlp& net() const { return net_; }
 
@@ -161,6 +170,9 @@ class ValueModelImpl : public torch::nn::Module {
   MeanVar predict_mc(const torch::Tensor& states, int64_t samples, at::Generator& gen) const;
   /// Mean squared error to targets [N], dropout on: s [N, D] -> scalar.
   torch::Tensor loss(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) const;
+
+  /// loss() and its backward without autograd (Mlp::mse_backward); returns the loss.
+  double loss_backward(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen);
 
   const ValueModelOptions& options() const { return options_; }
   const Mlp& net() const { return net_; }

@@ -61,6 +61,13 @@ double optimize(Adam& optimizer, const torch::Tensor& loss) {
   return loss.item<double>();
 }
 
+double optimize(Adam& optimizer, const std::function<double()>& add_gradients) {
+  optimizer.zero_grad();
+  const double loss = add_gradients();
+  optimizer.step();
+  return loss;
+}
+
 namespace {
 
 void check_same(const std::vector<torch::Tensor>& t, const std::vector<torch::Tensor>& s, const char* who) {

@@ -5,6 +5,7 @@
 #include <torch/nn/module.h>
 #include <torch/types.h>
 
+#include <functional>
 #include <memory>
 
 namespace ar {
@@ -47,6 +48,9 @@ std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr);
 
 /// zero_grad, backward on `loss` (a scalar), one optimizer step. Returns the loss value.
 double optimize(Adam& optimizer, const torch::Tensor& loss);
+/// zero_grad, `add_gradients()` (a hand-written backward such as ValueModel::loss_backward, which
+/// adds d loss / d parameter to the grads and returns the loss), one optimizer step. Returns the loss.
+double optimize(Adam& optimizer, const std::function<double()>& add_gradients);
 
 /// target <- source for every parameter and buffer (same architecture, else std::invalid_argument).
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);

@@ -207,6 +207,33 @@ TEST(Mlp, WeightSamplesRejectBadShapes) {
   EXPECT_THROW(net->forward_weight_samples(torch::zeros({2, 4}), bad), std::invalid_argument);
 }
 
+TEST(Mlp, HandWrittenMseBackwardEqualsAutograd) {
+  for (int64_t layers : {1, 2, 3}) {
+    for (double p : {0.0, 0.1}) {
+      Mlp a = make_mlp(MlpOptions(5, 3).hidden(16).hidden_layers(layers).dropout(p), 9);
+      Mlp b = make_mlp(MlpOptions(5, 3).hidden(16).hidden_layers(layers).dropout(p), 9);
+      at::Generator gx = make_generator(10), ga = make_generator(11), gb = make_generator(11);
+      const torch::Tensor x = torch::randn({12, 5}, gx), y = torch::randn({12, 3}, gx);
+      // Twice: the second pass must add to the gradients of the first, as backward() does.
+      double ours = 0, theirs = 0;
+      for (int rep = 0; rep < 2; ++rep) {
+        ours = a->mse_backward(x, y, ga);
+        const torch::Tensor loss = torch::mse_loss(b->forward_sampled(x, gb), y);
+        loss.backward();
+        theirs = loss.item<double>();
+      }
+      EXPECT_NEAR(ours, theirs, 1e-6 * std::abs(theirs)) << "layers " << layers << " p " << p;
+      for (size_t i = 0; i < a->num_linear_layers(); ++i) {
+        EXPECT_TRUE(torch::allclose(a->weight(i).grad(), b->weight(i).grad(), 1e-5, 1e-6))
+            << "layers " << layers << " p " << p << " weight " << i;
+        EXPECT_TRUE(torch::allclose(a->bias(i).grad(), b->bias(i).grad(), 1e-5, 1e-6))
+            << "layers " << layers << " p " << p << " bias " << i;
+      }
+      EXPECT_THROW(a->mse_backward(x, y.narrow(1, 0, 2), ga), std::invalid_argument);
+    }
+  }
+}
+
 TEST(Mlp, FreshMasksDifferBetweenRows) {
   Mlp net = make_mlp(MlpOptions(3, 1).hidden(64).dropout(0.2));
   at::Generator g = make_generator(17);

@@ -200,6 +200,51 @@ TEST(Models, SameSeedGivesIdenticalModelsAndSamples) {
   EXPECT_FALSE(torch::equal(a.second, c.second));
 }
 
+TEST(Models, LossBackwardEqualsAutogradOnTheLoss) {
+  at::Generator g = make_generator(50);
+  const torch::Tensor s = torch::randn({16, 4}, g), s2 = s + 0.1 * torch::randn({16, 4}, g);
+  const torch::Tensor a = one_hot_actions(torch::randint(0, 2, {16}, g), 2), rew = torch::randn({16}, g);
+  const auto grads = [](const torch::nn::Module& m) {
+    std::vector<torch::Tensor> out;
+    for (const torch::Tensor& p : m.parameters()) out.push_back(p.grad().clone());
+    return out;
+  };
+  const auto expect_same = [](const std::vector<torch::Tensor>& x, const std::vector<torch::Tensor>& y, const char* what) {
+    ASSERT_EQ(x.size(), y.size());
+    for (size_t i = 0; i < x.size(); ++i) EXPECT_TRUE(torch::allclose(x[i], y[i], 1e-5, 1e-6)) << what << " " << i;
+  };
+  {
+    at::Generator i1 = make_generator(1), i2 = make_generator(1), d1 = make_generator(2), d2 = make_generator(2);
+    DynamicsModel f1(DynamicsModelOptions(4, 2), i1), f2(DynamicsModelOptions(4, 2), i2);
+    f1->fit_normalization(s, a, s2);
+    f2->fit_normalization(s, a, s2);
+    const double l1 = f1->loss_backward(s, a, s2, d1);
+    const torch::Tensor l2 = f2->loss(s, a, s2, d2);
+    l2.backward();
+    EXPECT_NEAR(l1, l2.item<double>(), 1e-6);
+    expect_same(grads(*f1), grads(*f2), "f");
+  }
+  {
+    at::Generator i1 = make_generator(3), i2 = make_generator(3), d1 = make_generator(4), d2 = make_generator(4);
+    RewardModel r1(RewardModelOptions(4, 2), i1), r2(RewardModelOptions(4, 2), i2);
+    const double l1 = r1->loss_backward(s, a, s2, rew, d1);
+    const torch::Tensor l2 = r2->loss(s, a, s2, rew, d2);
+    l2.backward();
+    EXPECT_NEAR(l1, l2.item<double>(), 1e-6);
+    expect_same(grads(*r1), grads(*r2), "r");
+  }
+  {
+    at::Generator i1 = make_generator(5), i2 = make_generator(5), d1 = make_generator(6), d2 = make_generator(6);
+    ValueModel v1(ValueModelOptions(4), i1), v2(ValueModelOptions(4), i2);
+    const double l1 = v1->loss_backward(s, rew, d1);
+    const torch::Tensor l2 = v2->loss(s, rew, d2);
+    l2.backward();
+    EXPECT_NEAR(l1, l2.item<double>(), 1e-6);
+    expect_same(grads(*v1), grads(*v2), "V");
+    EXPECT_THROW(v1->loss_backward(s, rew.narrow(0, 0, 3), d1), std::invalid_argument);
+  }
+}
+
 TEST(Training, MakeAdamRejectsABadLearningRate) {
   at::Generator g = make_generator(0);
   ValueModel v(ValueModelOptions(4), g);
