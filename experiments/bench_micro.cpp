@@ -122,6 +122,18 @@ BENCHMARK_CAPTURE(BM_LearnStep, fixed5, std::string("fixed5"));
 BENCHMARK_CAPTURE(BM_LearnStep, adaptive, std::string("adaptive"));
 BENCHMARK_CAPTURE(BM_LearnStep, adaptive_unnorm, std::string("adaptive-unnorm"));
 
+void BM_GemmCeiling(benchmark::State& state) {
+  // One core's float32 GEMM rate on a large square product: the FLOP ceiling of docs/performance.md.
+  const int64_t n = state.range(0);
+  at::Generator g = ar::make_generator(5);
+  const torch::Tensor a = torch::randn({n, n}, g), b = torch::randn({n, n}, g);
+  torch::Tensor c = torch::empty({n, n});
+  for (auto _ : state) torch::mm_out(c, a, b);
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * n * n * n, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+}
+BENCHMARK(BM_GemmCeiling)->Arg(1024);
+
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -27,15 +27,19 @@ int main(int argc, char** argv) {
   std::string agent_name = "dynaq", env_id, strategies_text = "none,fixed1,fixed3,adaptive,adaptive-unnorm";
   std::string out, log_level = "info", plot_script = AR_RETURNS_PLOT_SCRIPT;
   int64_t seeds = 2, episodes = 0, jobs = 2, particles = 10, max_horizon = 20;
+  int64_t model_hidden = ar::ModelLearnerConfig{}.hidden;
   bool no_plots = false;
   app.add_option("--agent", agent_name, "dynaq or ddpg")->capture_default_str()->check(CLI::IsMember({"dynaq", "ddpg"}));
   app.add_option("--env", env_id, "default: CartPole-v1 for dynaq, Pendulum-v1 for ddpg");
   app.add_option("--strategies", strategies_text, "none, fixed<H>, adaptive, adaptive-unnorm")->capture_default_str();
   app.add_option("--seeds", seeds, "seeds per strategy")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--episodes", episodes, "episodes per run (default: 60 dynaq, 40 ddpg)")->check(CLI::PositiveNumber);
+  app.add_option("--episodes", episodes, "episodes per run (default: 100 dynaq, 60 ddpg; docs/results.md)")->check(CLI::PositiveNumber);
   app.add_option("--jobs", jobs, "runs in parallel")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--particles", particles, "K")->capture_default_str();
   app.add_option("--max-horizon", max_horizon, "cap of adaptive rollouts")->capture_default_str();
+  app.add_option("--model-hidden", model_hidden, "hidden width of f and r (the paper's CartPole models: 8)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--out", out, "output folder (default: runs/compare_<agent>_<env>)");
   app.add_option("--plot-script", plot_script, "gnuplot script for the curves")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG curves");
@@ -50,7 +54,9 @@ int main(int argc, char** argv) {
     ar::configure_threads(1);
     const bool ddpg = agent_name == "ddpg";
     if (env_id.empty()) env_id = ddpg ? "Pendulum-v1" : "CartPole-v1";
-    if (episodes == 0) episodes = ddpg ? 40 : 60;
+    // Budgets from docs/results.md: Dyna-Q learns CartPole and Acrobot within 100 episodes, DDPG
+    // reaches about -200 on Pendulum within 60.
+    if (episodes == 0) episodes = ddpg ? 60 : 100;
     const std::string env = ar::canonical_env_id(env_id);
     if (ar::make_env(env)->action_space().is_discrete() == ddpg) {
       throw std::invalid_argument("--env " + env + " has " + (ddpg ? "discrete" : "continuous") + " actions; --agent " +
@@ -72,6 +78,8 @@ int main(int argc, char** argv) {
     std::ostringstream config;
     config << "agent " << agent_name << "\nenv " << env << "\nepisodes " << episodes << "\nparticles " << particles
            << "\nmax_horizon " << max_horizon << "\n";
+    // Written only when it differs from the default, so folders made before the flag existed resume.
+    if (model_hidden != ar::ModelLearnerConfig{}.hidden) config << "model_hidden " << model_hidden << "\n";
     ar::claim_output_folder(out, config.str());
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) + ".";
@@ -91,11 +99,13 @@ int main(int argc, char** argv) {
       if (ddpg) {
         ar::DdpgConfig c;
         c.rollout = rollout_for(spec.strategy);
+        c.model.hidden = model_hidden;
         ar::DdpgAgent agent(c, e->observation_space(), e->action_space(), ar::termination_fn(env), rngs);
         return ar::train(*e, agent, loop, on_episode);
       }
       ar::DynaQConfig c;
       c.rollout = rollout_for(spec.strategy);
+      c.model.hidden = model_hidden;
       ar::DynaQAgent agent(c, e->observation_space(), e->action_space(), ar::termination_fn(env), rngs);
       return ar::train(*e, agent, loop, on_episode);
     };

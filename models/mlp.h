@@ -120,8 +120,9 @@ class MlpImpl : public torch::nn::Module {
 TORCH_MODULE(Mlp);
 
 /// The hidden activation of every Mlp: tanh of float32 x through kernels::fast_tanh (at most
-/// 2 ulp from the exact tanh), differentiable (torch's tanh backward). Without autograd a
-/// contiguous x that nobody else holds is overwritten in place. Other dtypes use torch::tanh.
+/// 4 ulp from the exact tanh; 6 on CPUs without AVX2+FMA), differentiable (torch's tanh
+/// backward). Without autograd a contiguous x that nobody else holds is overwritten in place.
+/// Other dtypes use torch::tanh.
 torch::Tensor activation(torch::Tensor x);
 
 /// An inverted-dropout mask of `shape`: each entry independently 1 / keep with probability keep

@@ -18,6 +18,15 @@ PACKAGES=(
   gnuplot-nox           # PNG figures of the experiments (pngcairo terminal)
 )
 
+# `deps.sh --peer` adds what the PyTorch peer needs for the side-by-side benchmark
+# (scripts/bench.sh); no test needs it.
+for arg in "$@"; do
+  case "$arg" in
+    --peer) PACKAGES+=(python3-torch) ;;
+    *) echo "deps: option '$arg' is invalid; expected --peer or nothing" >&2; exit 2 ;;
+  esac
+done
+
 missing=()
 for p in "${PACKAGES[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then

@@ -10,7 +10,7 @@ ar_add_test(envs_tests
   SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/termination_test.cpp
   LIBS ar::envs)
 ar_add_test(models_tests
-  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/kernels/fast_tanh_test.cpp
+  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp
   LIBS ar::models ar::framework)
 ar_add_test(framework_tests
   SOURCES framework/experiment_test.cpp framework/io_test.cpp framework/loop_test.cpp framework/replay_test.cpp
@@ -53,4 +53,22 @@ endif()
 if(AR_BUILD_EXPERIMENTS)
   add_test(NAME examples.tutorial_agent COMMAND $<TARGET_FILE:tutorial_agent> --strategy fixed2 --episodes 3)
   set_tests_properties(examples.tutorial_agent PROPERTIES PASS_REGULAR_EXPRESSION "episode 2 return")
+endif()
+
+# Benchmarks in smoke mode: they run and print what they promise; no timing is asserted.
+if(AR_BUILD_EXPERIMENTS)
+  add_test(NAME bench_vlearning.smoke COMMAND $<TARGET_FILE:bench_vlearning> --strategy fixed --horizon 2 --steps 60)
+  set_tests_properties(bench_vlearning.smoke PROPERTIES
+    PASS_REGULAR_EXPRESSION "\"strategy\": \"fixed2\".*\"steps\": 60,.*\"steps_per_s\": [0-9].*\"mflop_per_step\": [0-9].*\"peak_rss_mb\": [0-9]")
+  add_test(NAME bench_vlearning.rejects_bad_strategy COMMAND $<TARGET_FILE:bench_vlearning> --strategy fixed7x --steps 5)
+  set_tests_properties(bench_vlearning.rejects_bad_strategy PROPERTIES WILL_FAIL TRUE)
+  add_test(NAME bench_micro.smoke COMMAND $<TARGET_FILE:bench_micro> --benchmark_min_time=0)
+  set_tests_properties(bench_micro.smoke PROPERTIES PASS_REGULAR_EXPRESSION "BM_LearnStep/adaptive_unnorm")
+  if(Python3_Interpreter_FOUND)
+    # The side-by-side script without the peer (python3-torch is not a dependency of the tests).
+    add_test(NAME perf_compare.smoke
+      COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/perf_compare.py
+              --bench $<TARGET_FILE:bench_vlearning> --smoke)
+    set_tests_properties(perf_compare.smoke PROPERTIES PASS_REGULAR_EXPRESSION "\\| fixed5 \\|.*Two fixed5 runs at once")
+  endif()
 endif()

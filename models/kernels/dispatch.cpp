@@ -1,38 +1,26 @@
 // Run-time choice between the AVX2+FMA and the generic builds of every kernel.
+#include "models/kernels/builds.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
 
 namespace ar::kernels {
 
-void tanh_avx2(const float* in, float* out, long n);
-void tanh_generic(const float* in, float* out, long n);
-void mc_head_avx2(const float*, const float*, int64_t, int64_t, const float*, const int32_t*, const int64_t*, int64_t,
-                  const float*, const float*, const float*, int64_t, float*);
-void mc_head_generic(const float*, const float*, int64_t, int64_t, const float*, const int32_t*, const int64_t*,
-                     int64_t, const float*, const float*, const float*, int64_t, float*);
-
-namespace {
-bool has_avx2() {
+bool cpu_has_avx2_fma() {
   static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return yes;
 }
-}  // namespace
 
 void fast_tanh(const float* in, float* out, int64_t n) {
-  if (has_avx2()) {
-    tanh_avx2(in, out, static_cast<long>(n));
-  } else {
-    tanh_generic(in, out, static_cast<long>(n));
-  }
+  (cpu_has_avx2_fma() ? tanh_avx2 : tanh_generic)(in, out, static_cast<long>(n));
 }
 
 void mc_dropout_head(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                      const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                      const float* mask_last, const float* b_out, int64_t out_dim, float* out) {
-  (has_avx2() ? mc_head_avx2 : mc_head_generic)(base, a0, b_rows, h, w1t, drop_idx, drop_off, k_samples, w_out,
-                                                 mask_last, b_out, out_dim, out);
+  (cpu_has_avx2_fma() ? mc_head_avx2 : mc_head_generic)(base, a0, b_rows, h, w1t, drop_idx, drop_off, k_samples,
+                                                        w_out, mask_last, b_out, out_dim, out);
 }
 
-const char* fast_tanh_isa() { return has_avx2() ? "avx2" : "generic"; }
+const char* fast_tanh_isa() { return cpu_has_avx2_fma() ? "avx2" : "generic"; }
 
 }  // namespace ar::kernels

@@ -3,7 +3,7 @@
 /// A vectorised float tanh for the MLPs' activations (torch-free). Debian's libtorch computes
 /// tanh through Sleef's 1-ulp kernel at about 2.2 ns per element on this machine, which was the
 /// largest single cost of an MC-dropout V forward; this one is a rational approximation (Eigen's)
-/// with at most 2 ulp of error, about 10x faster with AVX2.
+/// within 4 ulp of tanh with AVX2+FMA (6 ulp in the generic build), ~6x faster than Sleef here.
 
 #include <cstdint>
 

@@ -1,4 +1,5 @@
 // The MC-dropout head kernel, avx2 build (compiled with -mavx2 -mfma; used only when the CPU has both).
+#include "models/kernels/builds.h"
 #include "models/kernels/mc_head_kernel.inc"
 
 namespace ar::kernels {

@@ -1,4 +1,5 @@
 // The MC-dropout head kernel, generic build.
+#include "models/kernels/builds.h"
 #include "models/kernels/mc_head_kernel.inc"
 
 namespace ar::kernels {

@@ -1,5 +1,6 @@
 // The tanh kernel for CPUs with AVX2 and FMA (compiled with -mavx2 -mfma; called only when the
-// CPU reports both, see fast_tanh.cpp).
+// CPU reports both, see dispatch.cpp).
+#include "models/kernels/builds.h"
 #include "models/kernels/tanh_kernel.inc"
 
 namespace ar::kernels {

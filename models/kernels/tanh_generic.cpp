@@ -1,4 +1,5 @@
 // The tanh kernel for any x86-64 CPU (the compiler's default instruction set, SSE2).
+#include "models/kernels/builds.h"
 #include "models/kernels/tanh_kernel.inc"
 
 namespace ar::kernels {

@@ -4,7 +4,8 @@
 //
 // The approximation is Eigen's generic_fast_tanh_float (Eigen 3.4, MathFunctionsImpl.h): a
 // 13/6-degree rational function on x clamped to [-7.99881, 7.99881], x itself below |x| 4e-4.
-// Measured against double-precision tanh over [-20, 20]: max error 2 ulp (tests/models).
+// Measured against double-precision tanh over [-20, 20]: at most 4 ulp with AVX2+FMA, 6 ulp in
+// the generic build, whose polynomial rounds without FMA (tests/models/kernels).
 namespace {
 
 inline float tanh_one(float a) {

@@ -1,0 +1,23 @@
+#pragma once
+/// \file
+/// The per-instruction-set builds behind kernels::fast_tanh and kernels::mc_dropout_head, for
+/// dispatch.cpp and for tests that check every build on any CPU. Call the avx2 ones only when
+/// the CPU has AVX2 and FMA (cpu_has_avx2_fma()).
+
+#include <cstdint>
+
+namespace ar::kernels {
+
+bool cpu_has_avx2_fma();
+
+void tanh_avx2(const float* in, float* out, long n);
+void tanh_generic(const float* in, float* out, long n);
+
+void mc_head_avx2(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
+                  const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
+                  const float* mask_last, const float* b_out, int64_t out_dim, float* out);
+void mc_head_generic(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
+                     const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
+                     const float* mask_last, const float* b_out, int64_t out_dim, float* out);
+
+}  // namespace ar::kernels
