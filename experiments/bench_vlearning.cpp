@@ -12,6 +12,8 @@
 #include "framework/runtime.h"
 #include "framework/seeding.h"
 #include "models/mlp.h"
+#include "experiments/cli.h"
+#include "experiments/vlearning_flags.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -29,8 +31,7 @@ int main(int argc, char** argv) {
   // The peer's hyperparameters; refit_dynamics_every 0 because the peer's f sees raw states.
   ar::VLearningConfig c;
   c.refit_dynamics_every = 0;
-  int64_t particles = c.rollout.particles_, max_horizon = c.rollout.max_horizon_;
-  int64_t normalize_every = c.rollout.normalize_every_, normalize_samples = c.rollout.normalize_samples_;
+  ar::RolloutFlags rf(c.rollout);
 
   app.add_option("--strategy", strategy, "none, fixed (with --horizon), adaptive, adaptive-unnorm, or a label like fixed5")
       ->capture_default_str();
@@ -39,28 +40,9 @@ int main(int argc, char** argv) {
   app.add_option("--seed", seed, "run seed")->capture_default_str();
   app.add_option("--env", env_id, "environment id")->capture_default_str();
   app.add_option("--threads", threads, "torch intra-op threads")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--particles", particles, "K particles / MC samples")->capture_default_str();
-  app.add_option("--max-horizon", max_horizon, "cap of adaptive rollouts")->capture_default_str();
-  app.add_option("--normalize-every", normalize_every, "M: env steps between normalizer refreshes")->capture_default_str();
-  app.add_option("--normalize-samples", normalize_samples, "replay states for the value normalizer")->capture_default_str();
-  app.add_option("--batch", c.batch, "N real transitions per step")->capture_default_str();
-  app.add_option("--rollout-samples", c.rollout_samples, "N_rollout simulated transitions per step")->capture_default_str();
-  app.add_option("--gamma", c.gamma, "discount")->capture_default_str();
-  app.add_option("--lr", c.lr, "Adam learning rate of f, r, V")->capture_default_str();
-  app.add_option("--dropout", c.dropout, "MC-dropout probability of f and V")->capture_default_str();
-  app.add_option("--eps-start", c.eps_start, "initial epsilon")->capture_default_str();
-  app.add_option("--eps-end", c.eps_end, "final epsilon")->capture_default_str();
-  app.add_option("--eps-decay", c.eps_decay, "per-episode epsilon decay")->capture_default_str();
-  app.add_option("--capacity", c.capacity, "replay capacity")->capture_default_str();
-  app.add_option("--refit-dynamics-every", c.refit_dynamics_every,
-                 "env steps between refits of f's normalizers (0: never, as the peer)")
-      ->capture_default_str();
+  ar::add_vlearning_flags(app, c, rf, "env steps between refits of f's normalizers (0: never, as the peer)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
 
   try {
     ar::configure_logging(log_level);
@@ -69,11 +51,7 @@ int main(int argc, char** argv) {
     if (strategy == "fixed" && horizon < 1) {
       throw std::invalid_argument("--horizon " + std::to_string(horizon) + " is invalid; expected >= 1");
     }
-    c.rollout = ar::rollout_options_from_label(label)
-                    .particles(particles)
-                    .max_horizon(max_horizon)
-                    .normalize_every(normalize_every)
-                    .normalize_samples(normalize_samples);
+    c.rollout = rf.options_for(label);
     c.validate();
     const std::string canonical_env = ar::canonical_env_id(env_id);
     std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
@@ -110,7 +88,7 @@ int main(int argc, char** argv) {
        << ", \"peak_rss_mb\": " << static_cast<double>(usage.ru_maxrss) / 1024.0
        << ", \"mean_return\": " << ret / static_cast<double>(eps.size())
        << ", \"mean_horizon\": " << horizon_sum / static_cast<double>(done) << ", \"threads\": " << threads
-       << ", \"particles\": " << particles << ", \"max_horizon\": " << max_horizon << ", \"batch\": " << c.batch
+       << ", \"particles\": " << rf.particles << ", \"max_horizon\": " << rf.max_horizon << ", \"batch\": " << c.batch
        << ", \"rollout_samples\": " << c.rollout_samples << ", \"model_hidden\": " << c.model_hidden
        << ", \"value_hidden\": " << c.value_hidden << ", \"dropout\": " << c.dropout << ", \"gamma\": " << c.gamma
        << ", \"refit_dynamics_every\": " << c.refit_dynamics_every << "}";

@@ -11,6 +11,7 @@
 #include "framework/experiment.h"
 #include "framework/runtime.h"
 #include "framework/seeding.h"
+#include "experiments/cli.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -44,11 +45,7 @@ int main(int argc, char** argv) {
   app.add_option("--plot-script", plot_script, "gnuplot script for the curves")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG curves");
   app.add_option("--log-level", log_level, "spdlog level")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
   try {
     ar::configure_logging(log_level);
     ar::configure_threads(1);

@@ -12,6 +12,7 @@
 #include "framework/seeding.h"
 #include "models/models.h"
 #include "models/training.h"
+#include "experiments/cli.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -32,11 +33,7 @@ int main(int argc, char** argv) {
   app.add_option("--particles", particles, "K MC-dropout samples")->capture_default_str()->check(CLI::Range(int64_t{2}, int64_t{1} << 20));
   app.add_option("--out", out, "output folder")->capture_default_str();
   app.add_option("--log-level", log_level, "spdlog level")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
 
   try {
     ar::configure_logging(log_level);

@@ -12,6 +12,8 @@
 #include "framework/io.h"
 #include "framework/runtime.h"
 #include "framework/seeding.h"
+#include "experiments/cli.h"
+#include "experiments/vlearning_flags.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -36,8 +38,7 @@ int main(int argc, char** argv) {
   int64_t seeds = 2, episodes = 20, jobs = 2, first_seed = 0;
   bool no_plots = false;
   ar::VLearningConfig c;
-  int64_t particles = c.rollout.particles_, max_horizon = c.rollout.max_horizon_;
-  int64_t normalize_every = c.rollout.normalize_every_, normalize_samples = c.rollout.normalize_samples_;
+  ar::RolloutFlags rf(c.rollout);
 
   app.add_option("--strategies", strategies_text, "comma-separated: none, fixed<H>, adaptive, adaptive-unnorm")
       ->capture_default_str();
@@ -48,30 +49,11 @@ int main(int argc, char** argv) {
   app.add_option("--env", env_id, "CartPole-v0 (200-step limit, the paper's era) or CartPole-v1 (500)")->capture_default_str();
   app.add_option("--jobs", jobs, "runs in parallel, one torch thread each")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--out", out, "output folder")->capture_default_str();
-  app.add_option("--particles", particles, "K particles / MC samples")->capture_default_str();
-  app.add_option("--max-horizon", max_horizon, "cap of adaptive rollouts")->capture_default_str();
-  app.add_option("--normalize-every", normalize_every, "M: env steps between normalizer refreshes")->capture_default_str();
-  app.add_option("--normalize-samples", normalize_samples, "replay states for the value normalizer")->capture_default_str();
-  app.add_option("--batch", c.batch, "N real transitions per step")->capture_default_str();
-  app.add_option("--rollout-samples", c.rollout_samples, "N_rollout simulated transitions per step")->capture_default_str();
-  app.add_option("--gamma", c.gamma, "discount")->capture_default_str();
-  app.add_option("--lr", c.lr, "Adam learning rate of f, r, V")->capture_default_str();
-  app.add_option("--dropout", c.dropout, "MC-dropout probability of f and V")->capture_default_str();
-  app.add_option("--eps-start", c.eps_start, "initial epsilon")->capture_default_str();
-  app.add_option("--eps-end", c.eps_end, "final epsilon")->capture_default_str();
-  app.add_option("--eps-decay", c.eps_decay, "per-episode epsilon decay")->capture_default_str();
-  app.add_option("--capacity", c.capacity, "replay capacity")->capture_default_str();
-  app.add_option("--refit-dynamics-every", c.refit_dynamics_every,
-                 "env steps between refits of f's normalizers (0: never, f sees raw inputs)")
-      ->capture_default_str();
+  ar::add_vlearning_flags(app, c, rf, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
   app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG figures");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 2;
-  }
+  if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
 
   try {
     ar::configure_logging(log_level);
@@ -80,11 +62,7 @@ int main(int argc, char** argv) {
     const std::vector<std::string> strategies = ar::parse_strategy_list(strategies_text);
     const auto config_for = [&](const std::string& strategy) {
       ar::VLearningConfig v = c;
-      v.rollout = ar::rollout_options_from_label(strategy)
-                      .particles(particles)
-                      .max_horizon(max_horizon)
-                      .normalize_every(normalize_every)
-                      .normalize_samples(normalize_samples);
+      v.rollout = rf.options_for(strategy);
       v.validate();
       return v;
     };
@@ -99,15 +77,15 @@ int main(int argc, char** argv) {
       }
     }
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
-                              " episodes per strategy, " + canonical_env + ", K = " + std::to_string(particles) +
+                              " episodes per strategy, " + canonical_env + ", K = " + std::to_string(rf.particles) +
                               ", N = " + std::to_string(c.batch) + ", N_rollout = " + std::to_string(c.rollout_samples) +
-                              ", max horizon " + std::to_string(max_horizon) + ".";
+                              ", max horizon " + std::to_string(rf.max_horizon) + ".";
 
     // The folder must hold runs of this configuration only (seed count and strategy list may grow).
     std::ostringstream config;
     config.precision(17);
-    config << "env " << canonical_env << "\nepisodes " << episodes << "\nparticles " << particles << "\nmax_horizon "
-           << max_horizon << "\nnormalize_every " << normalize_every << "\nnormalize_samples " << normalize_samples
+    config << "env " << canonical_env << "\nepisodes " << episodes << "\nparticles " << rf.particles << "\nmax_horizon "
+           << rf.max_horizon << "\nnormalize_every " << rf.normalize_every << "\nnormalize_samples " << rf.normalize_samples
            << "\nmodel_hidden " << c.model_hidden << "\nvalue_hidden " << c.value_hidden << "\nhidden_layers "
            << c.hidden_layers << "\ndropout " << c.dropout << "\nlr " << c.lr << "\nbatch " << c.batch
            << "\nrollout_samples " << c.rollout_samples << "\ngamma " << c.gamma << "\neps " << c.eps_start << " "
