@@ -33,8 +33,8 @@ int main(int argc, char** argv) {
   std::string strategies_text = "none,fixed1,fixed2,fixed3,fixed5,fixed10,adaptive,adaptive-unnorm";
   std::string env_id = "CartPole-v0", out = "runs/paper_cartpole", log_level = "info";
   std::string plot_script = AR_PLOT_SCRIPT;
-  // Small default scale: 2 seeds x 20 episodes took 3 min 49 s on the 2-core machine (all 8
-  // strategies, 2 jobs). The paper: --seeds 20 --episodes 200.
+  // Small default scale: 2 seeds x 20 episodes took 3 min 49 s on the 2-core machine at commit
+  // ac4105b (all 8 strategies, 2 jobs). The paper: --seeds 20 --episodes 200.
   int64_t seeds = 2, episodes = 20, jobs = 2, first_seed = 0;
   bool no_plots = false;
   ar::VLearningConfig c;
