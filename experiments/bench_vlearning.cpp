@@ -66,12 +66,16 @@ int main(int argc, char** argv) {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double flops = static_cast<double>(ar::mlp_flop_counter());
 
-    int64_t done = 0;
+    int64_t done = 0, horizon_steps = 0;
     double ret = 0.0, horizon_sum = 0.0;
     for (const ar::EpisodeMetrics& m : eps) {
       done += m.length;
       ret += m.return_;
-      if (std::isfinite(m.mean_horizon)) horizon_sum += m.mean_horizon * static_cast<double>(m.length);
+      // Episodes before learning starts have no horizon (NaN); average over the others.
+      if (std::isfinite(m.mean_horizon)) {
+        horizon_sum += m.mean_horizon * static_cast<double>(m.length);
+        horizon_steps += m.length;
+      }
     }
     rusage usage{};
     getrusage(RUSAGE_SELF, &usage);
@@ -87,7 +91,7 @@ int main(int argc, char** argv) {
        << ", \"achieved_gflops\": " << flops / wall / 1e9
        << ", \"peak_rss_mb\": " << static_cast<double>(usage.ru_maxrss) / 1024.0
        << ", \"mean_return\": " << ret / static_cast<double>(eps.size())
-       << ", \"mean_horizon\": " << horizon_sum / static_cast<double>(done) << ", \"threads\": " << threads
+       << ", \"mean_horizon\": " << (horizon_steps > 0 ? horizon_sum / static_cast<double>(horizon_steps) : 0.0) << ", \"threads\": " << threads
        << ", \"particles\": " << rf.particles << ", \"max_horizon\": " << rf.max_horizon << ", \"batch\": " << c.batch
        << ", \"rollout_samples\": " << c.rollout_samples << ", \"model_hidden\": " << c.model_hidden
        << ", \"value_hidden\": " << c.value_hidden << ", \"dropout\": " << c.dropout << ", \"gamma\": " << c.gamma

@@ -283,7 +283,10 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
   const double scale = 1.0 / (1.0 - p);
   // First layer, shared by all samples; the 1/(1-p) of every kept unit is folded in here.
   const torch::Tensor& w1 = weights_[1];  // [H, H]
-  const bool autograd = torch::GradMode::is_enabled() && (x.requires_grad() || w1.requires_grad());
+  bool autograd = torch::GradMode::is_enabled() && x.requires_grad();
+  for (size_t i = 0; i < weights_.size() && !autograd; ++i) {
+    autograd = torch::GradMode::is_enabled() && (weights_[i].requires_grad() || biases_[i].requires_grad());
+  }
   torch::Tensor a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));  // [B, H]
   // In place only without autograd: tanh's backward needs its output unchanged.
   a0 = autograd ? a0 * scale : a0.mul_(scale);

@@ -9,7 +9,8 @@ namespace ar {
 
 Adam::Adam(torch::nn::Module& module, double lr) : lr_(lr) {
   if (!(lr > 0.0)) throw std::invalid_argument("Adam: lr = " + std::to_string(lr) + " is invalid; expected > 0");
-  std::vector<torch::Tensor> params = module.parameters();
+  params_ = module.parameters();
+  std::vector<torch::Tensor>& params = params_;
   int64_t total = 0;
   for (const torch::Tensor& p : params) total += p.numel();
   torch::NoGradGuard no_grad;
@@ -45,6 +46,9 @@ void Adam::step() {
   exp_avg_sq_.mul_(beta2).addcmul_(flat_grad_, flat_grad_, 1.0 - beta2);
   const torch::Tensor denom = (exp_avg_sq_.sqrt() / std::sqrt(bias_correction2)).add_(eps);
   flat_param_.addcdiv_(exp_avg_, denom, -lr_ / bias_correction1);
+  // The parameters are views made by set_data, whose version counters are their own: without
+  // this, Mlp's cached transposed weight kept serving the weight of the first call.
+  for (const torch::Tensor& p : params_) torch::autograd::impl::bump_version(p);
 }
 
 std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr) {

@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <memory>
+#include <vector>
 
 namespace ar {
 
@@ -17,9 +18,12 @@ namespace ar {
 /// is six tensor ops whatever the number of parameter tensors; torch's Adam spends about ten
 /// small ops per tensor, which dominated the step of the 8-wide f and r. Gradients accumulate
 /// into the flat buffer because they are kept defined: zero_grad() zeroes them instead of
-/// resetting them. One difference from torch's Adam: a parameter that received no gradient is
-/// stepped with a zero gradient rather than skipped. Not copyable (the module's parameters
-/// point into its buffers).
+/// resetting them. A step writes through the flat buffer, which does not reach the parameters'
+/// own version counters (set_data keeps them separate), so step() bumps each one as an in-place
+/// update of the parameter would: caches keyed on the version (Mlp's transposed weight) and
+/// autograd's check for tensors modified in place see the change. One difference from torch's
+/// Adam: a parameter that received no gradient is stepped with a zero gradient rather than
+/// skipped. Not copyable (the module's parameters point into its buffers).
 class Adam {
  public:
   /// lr > 0, else std::invalid_argument.
@@ -40,6 +44,7 @@ class Adam {
  private:
   double lr_;
   int64_t step_ = 0;
+  std::vector<torch::Tensor> params_;
   torch::Tensor flat_param_, flat_grad_, exp_avg_, exp_avg_sq_;
 };
 

@@ -58,6 +58,29 @@ TEST(Adam, ParametersBecomeViewsOfOneBufferWithTheirValuesKept) {
   EXPECT_GT(norm, 0.0);
 }
 
+TEST(Adam, AStepIsSeenByTheMcDropoutKernelsWeightCache) {
+  // Regression: Adam writes through its flat buffer; the kernel path of forward_weight_samples
+  // caches weight(1) transposed, keyed on the weight's version. Without the version bump in
+  // Adam::step the kernel kept using the first weight it saw.
+  at::Generator g = make_generator(7);
+  Mlp net(MlpOptions(4, 1).hidden(64).dropout(0.1), g);
+  Adam opt(*net, 0.05);
+  const torch::Tensor x = torch::randn({6, 4}, g);
+  for (int step = 0; step < 3; ++step) {
+    const DropoutMasks masks = net->sample_masks(5, g);
+    {
+      torch::NoGradGuard no_grad;
+      const torch::Tensor fast = net->forward_weight_samples(x, masks);
+      const torch::Tensor dense = net->forward_masked(x.unsqueeze(0).expand({5, 6, 4}).contiguous(), masks);
+      EXPECT_TRUE(torch::allclose(fast, dense, 1e-5, 1e-5)) << "after " << step << " steps: max |diff| "
+                                                            << (fast - dense).abs().max().item<double>();
+    }
+    opt.zero_grad();
+    net->mse_backward(x, torch::ones({6, 1}), g);
+    opt.step();
+  }
+}
+
 TEST(Adam, RejectsABadLearningRate) {
   at::Generator g = make_generator(0);
   Mlp net(MlpOptions(3, 1), g);
