@@ -106,13 +106,14 @@ int64_t& mlp_flop_counter() {
   return flops;
 }
 
+void MlpImpl::count_flops(int64_t rows, bool with_backward) const {
+  int64_t macs = 0;
+  for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
+  mlp_flop_counter() += 2 * macs * rows * (with_backward ? 3 : 1);
+}
+
 torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
-  {
-    int64_t macs = 0;
-    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
-    const int64_t rows = x.size(-1) > 0 ? x.numel() / x.size(-1) : 0;
-    mlp_flop_counter() += 2 * macs * rows * (torch::GradMode::is_enabled() ? 3 : 1);
-  }
+  count_flops(x.size(-1) > 0 ? x.numel() / x.size(-1) : 0, torch::GradMode::is_enabled());
   torch::Tensor h = x;
   const size_t last = weights_.size() - 1;
   for (size_t i = 0; i < last; ++i) {
@@ -175,11 +176,7 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
   torch::NoGradGuard no_grad;
   const int64_t n = x.size(0);
   const size_t hidden = weights_.size() - 1;
-  {
-    int64_t macs = 0;
-    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
-    mlp_flop_counter() += 2 * macs * n * 3;
-  }
+  count_flops(n, /*with_backward=*/true);
   // The same draws, in the same order, as forward_sampled.
   std::vector<torch::Tensor> masks;
   if (options_.dropout() > 0.0) {
@@ -275,11 +272,7 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
     for (const torch::Tensor& m : masks.layers) per_particle.push_back(m.unsqueeze(1));
     return run(x.unsqueeze(0).expand({k, b, x.size(1)}), &per_particle);
   }
-  {
-    int64_t macs = 0;
-    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
-    mlp_flop_counter() += 2 * macs * k * b * (torch::GradMode::is_enabled() ? 3 : 1);
-  }
+  count_flops(k * b, torch::GradMode::is_enabled());
   const double scale = 1.0 / (1.0 - p);
   // First layer, shared by all samples; the 1/(1-p) of every kept unit is folded in here.
   const torch::Tensor& w1 = weights_[1];  // [H, H]

@@ -104,6 +104,8 @@ class MlpImpl : public torch::nn::Module {
 
  private:
   void check_input(const torch::Tensor& x, const char* who) const;
+  // Adds the nominal matmul FLOPs of `rows` input rows to mlp_flop_counter() (x3 with backward).
+  void count_flops(int64_t rows, bool with_backward) const;
   torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
 
   // weight(1) transposed for the MC-dropout kernel, recomputed when the weight changes. Not
