@@ -84,6 +84,45 @@ void BM_QValues(benchmark::State& state) {
 }
 BENCHMARK(BM_QValues);
 
+// The pieces of one Q(s, a) call on its B x n_actions = 64 rows, besides V's samples above.
+struct QRows {
+  torch::Tensor s, a, s_next;
+};
+QRows q_rows(Fixture& f) {
+  const int64_t n = 2, d = f.batch.next_states.size(1);
+  QRows q;
+  q.s = f.batch.next_states.unsqueeze(1).expand({kBatch, n, d}).reshape({kBatch * n, d});
+  q.a = torch::eye(n).repeat({kBatch, 1});
+  q.s_next = f.agent->dynamics()->predict(q.s, q.a);
+  return q;
+}
+
+void BM_QPieceDynamicsMc(benchmark::State& state) {
+  Fixture& f = fixture("fixed5");
+  const QRows q = q_rows(f);
+  at::Generator g = ar::make_generator(1);
+  torch::NoGradGuard no_grad;
+  for (auto _ : state) benchmark::DoNotOptimize(f.agent->dynamics()->predict_mc(q.s, q.a, kParticles, g));
+}
+BENCHMARK(BM_QPieceDynamicsMc);
+
+void BM_QPieceReward(benchmark::State& state) {
+  Fixture& f = fixture("fixed5");
+  const QRows q = q_rows(f);
+  torch::NoGradGuard no_grad;
+  for (auto _ : state) benchmark::DoNotOptimize(f.agent->reward_model()->predict(q.s, q.a, q.s_next));
+}
+BENCHMARK(BM_QPieceReward);
+
+void BM_QPieceTerminal(benchmark::State& state) {
+  Fixture& f = fixture("fixed5");
+  const QRows q = q_rows(f);
+  const ar::TerminationFn term = ar::termination_fn("CartPole-v1");
+  torch::NoGradGuard no_grad;
+  for (auto _ : state) benchmark::DoNotOptimize(term(q.s_next));
+}
+BENCHMARK(BM_QPieceTerminal);
+
 void rollout_bench(benchmark::State& state, const std::string& label, int64_t horizon) {
   Fixture& f = fixture(label);
   ar::RolloutOptions o = ar::rollout_options_from_label(label).particles(kParticles);

@@ -230,7 +230,8 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       const torch::Tensor a_t = models.policy(s_t);
       const torch::Tensor a_enc = models.encode_action(a_t);
       const torch::Tensor out = models.dynamics(p_t, a_enc, masks);  // [K, n, D]
-      auto [var, mu] = torch::var_mean(out, /*dim=*/0, /*unbiased=*/true, /*keepdim=*/false);
+      const MeanVar mv = mean_var_over_samples(out);
+      const torch::Tensor &var = mv.var, &mu = mv.mean;
       // A NaN would make every stop test false and run silently to the cap: fail loudly.
       if (!torch::isfinite(var).all().item<bool>()) {
         throw std::runtime_error("Rollout::run: the dynamics produced non-finite particles at step " +
@@ -239,7 +240,7 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
 
       RolloutStepStats stats{t, var, torch::Tensor()};
       if (need_value) {
-        stats.value_var = torch::var(models.value_samples(mu, k), /*dim=*/0, /*unbiased=*/true);
+        stats.value_var = mean_var_over_samples(models.value_samples(mu, k)).var;
         if (!torch::isfinite(stats.value_var).all().item<bool>()) {
           throw std::runtime_error("Rollout::run: the value samples are non-finite at step " + std::to_string(t) +
                                    "; expected finite values");

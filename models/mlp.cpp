@@ -2,11 +2,13 @@
 
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
+#include "models/kernels/small_mlp.h"
 
 #include <torch/torch.h>
 
 #include <ATen/CPUGeneratorImpl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <mutex>
 #include <sstream>
@@ -65,7 +67,33 @@ MeanVar mean_var_over_samples(const torch::Tensor& samples) {
        << " are invalid; expected [K, ...] with K >= 2";
     throw std::invalid_argument(os.str());
   }
-  auto [var, mean] = torch::var_mean(samples, /*dim=*/0, /*unbiased=*/true, /*keepdim=*/false);
+  if ((torch::GradMode::is_enabled() && samples.requires_grad()) || samples.scalar_type() != torch::kFloat32) {
+    auto [var, mean] = torch::var_mean(samples, /*dim=*/0, /*unbiased=*/true, /*keepdim=*/false);
+    return MeanVar{mean, var};
+  }
+  // Two passes over [K, n] in plain loops, accumulated in double: torch's reduction over the
+  // outer dim cost ~15 us on the rollout's [10, 32, 4], more than the 8-wide dynamics pass.
+  const torch::Tensor x = samples.contiguous();
+  const int64_t k = x.size(0), n = x.numel() / k;
+  torch::Tensor mean = torch::empty(x.sizes().slice(1)), var = torch::empty(x.sizes().slice(1));
+  const float* in = x.data_ptr<float>();
+  std::vector<double> m(static_cast<size_t>(n), 0.0), v(static_cast<size_t>(n), 0.0);
+  for (int64_t s = 0; s < k; ++s) {
+    for (int64_t i = 0; i < n; ++i) m[i] += in[s * n + i];
+  }
+  for (int64_t i = 0; i < n; ++i) m[i] /= static_cast<double>(k);
+  for (int64_t s = 0; s < k; ++s) {
+    for (int64_t i = 0; i < n; ++i) {
+      const double d = in[s * n + i] - m[i];
+      v[i] += d * d;
+    }
+  }
+  float* mo = mean.data_ptr<float>();
+  float* vo = var.data_ptr<float>();
+  for (int64_t i = 0; i < n; ++i) {
+    mo[i] = static_cast<float>(m[i]);
+    vo[i] = static_cast<float>(v[i] / static_cast<double>(k - 1));
+  }
   return MeanVar{mean, var};
 }
 
@@ -112,8 +140,60 @@ void MlpImpl::count_flops(int64_t rows, bool with_backward) const {
   mlp_flop_counter() += 2 * macs * rows * (with_backward ? 3 : 1);
 }
 
+torch::Tensor MlpImpl::run_small(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
+  const int64_t in = options_.in(), width = options_.hidden();
+  std::vector<int64_t> out_shape(x.sizes().begin(), x.sizes().end());
+  out_shape.back() = options_.out();
+  torch::Tensor xc;
+  int64_t k = 1, b = x.numel() / in, k_stride = 0;
+  std::vector<torch::Tensor> mc;  // contiguous [K, hidden] masks
+  if (masks != nullptr) {
+    const torch::Tensor& m0 = masks->front();
+    if (x.dim() == 3 && m0.dim() == 3 && m0.size(0) == x.size(0) && m0.size(1) == 1) {
+      // Per-particle masks [K, 1, H] over x [K, B, in]; a stride-0 K means one shared input.
+      k = x.size(0);
+      b = x.size(1);
+      if (x.stride(0) == 0 && x[0].is_contiguous()) {
+        xc = x[0];
+      } else {
+        xc = x.contiguous();
+        k_stride = b * in;
+      }
+      for (const torch::Tensor& m : *masks) mc.push_back(m.squeeze(1).contiguous());
+    } else if (m0.dim() == x.dim() && m0.sizes().slice(0, x.dim() - 1) == x.sizes().slice(0, x.dim() - 1)) {
+      // A mask for every row (forward_sampled): each row is its own sample.
+      k = b;
+      b = 1;
+      xc = x.contiguous();
+      k_stride = in;
+      for (const torch::Tensor& m : *masks) mc.push_back(m.reshape({k, width}).contiguous());
+    } else {
+      return {};
+    }
+  } else {
+    xc = x.contiguous();
+  }
+  torch::Tensor y = torch::empty(out_shape);
+  if (k * b == 0) return y;
+  std::vector<kernels::DenseLayer> layers;
+  for (size_t i = 0; i < weights_.size(); ++i) {
+    if (!weights_[i].is_contiguous() || !biases_[i].is_contiguous()) return {};
+    layers.push_back({weights_[i].data_ptr<float>(), biases_[i].data_ptr<float>(), weights_[i].size(1), weights_[i].size(0)});
+  }
+  std::vector<const float*> mask_ptrs;
+  for (const torch::Tensor& m : mc) mask_ptrs.push_back(m.data_ptr<float>());
+  kernels::small_mlp_forward(xc.data_ptr<float>(), k, b, k_stride, layers.data(), static_cast<int64_t>(layers.size()),
+                             masks != nullptr ? mask_ptrs.data() : nullptr, y.data_ptr<float>());
+  return y;
+}
+
 torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
   count_flops(x.size(-1) > 0 ? x.numel() / x.size(-1) : 0, torch::GradMode::is_enabled());
+  // Narrow nets without autograd: one torch-free call instead of ~3 torch ops per layer.
+  if (!torch::GradMode::is_enabled() && options_.hidden() < kSparseDropoutMinWidth) {
+    torch::Tensor y = run_small(x, masks);
+    if (y.defined()) return y;
+  }
   torch::Tensor h = x;
   const size_t last = weights_.size() - 1;
   for (size_t i = 0; i < last; ++i) {
@@ -144,11 +224,29 @@ torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& ge
   const int64_t n = m.numel();
   const auto scale = static_cast<float>(1.0 / keep);
   // One 32-bit draw per unit, kept when below keep * 2^32: Bernoulli(keep) to within 2^-32.
-  // torch's bernoulli_(p) spent ~9% of a V-learning step drawing these masks.
+  // torch's bernoulli_(p) spent ~9% of a V-learning step drawing these masks, and one call of
+  // the generator per unit still ~4 ns: the draws come from a SplitMix64 stream (two per
+  // output) seeded by one 64-bit draw of `gen`, so every mask is still fixed by `gen`'s state.
   const auto threshold = static_cast<uint64_t>(std::llround(keep * 4294967296.0));
-  auto* impl = at::check_generator<at::CPUGeneratorImpl>(gen);
-  std::lock_guard<std::mutex> lock(gen.mutex());
-  for (int64_t i = 0; i < n; ++i) out[i] = static_cast<uint64_t>(impl->random()) < threshold ? scale : 0.0f;
+  uint64_t state = 0;
+  {
+    auto* impl = at::check_generator<at::CPUGeneratorImpl>(gen);
+    std::lock_guard<std::mutex> lock(gen.mutex());
+    state = impl->random64();
+  }
+  const auto next = [&state] {
+    uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+  };
+  int64_t i = 0;
+  for (; i + 2 <= n; i += 2) {
+    const uint64_t r = next();
+    out[i] = (r & 0xffffffffULL) < threshold ? scale : 0.0f;
+    out[i + 1] = (r >> 32) < threshold ? scale : 0.0f;
+  }
+  if (i < n) out[i] = (next() & 0xffffffffULL) < threshold ? scale : 0.0f;
   return m;
 }
 

@@ -61,6 +61,9 @@ class MlpImpl : public torch::nn::Module {
   /// Builds the layers and initialises them from `init_gen`. Throws on invalid options.
   MlpImpl(MlpOptions options, at::Generator& init_gen);
 
+  // Without autograd, nets narrower than kSparseDropoutMinWidth run every pass below in one
+  // torch-free call (kernels/small_mlp.h); the arithmetic is the same up to float rounding.
+
   /// Deterministic pass, no dropout (the network's weights as trained): x [..., in] -> [..., out].
   torch::Tensor forward(const torch::Tensor& x) const;
   /// MC-dropout pass with fresh masks for every row: x [..., in] -> [..., out]. Training uses
@@ -107,6 +110,8 @@ class MlpImpl : public torch::nn::Module {
   // Adds the nominal matmul FLOPs of `rows` input rows to mlp_flop_counter() (x3 with backward).
   void count_flops(int64_t rows, bool with_backward) const;
   torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
+  // run() through kernels::small_mlp_forward (no autograd); undefined for a layout it does not take.
+  torch::Tensor run_small(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
 
   // weight(1) transposed for the MC-dropout kernel, recomputed when the weight changes. Not
   // safe for concurrent forward passes on one Mlp (neither is anything else in a torch Module).

@@ -140,9 +140,10 @@ MeanVar DynamicsModelImpl::predict_mc(const torch::Tensor& states, const torch::
   // Sample k uses mask k for every row: the weight-sampling form of MC dropout (paper, section
   // 2.2). Each row still averages K independent weight draws; the rows share them.
   const auto k = samples;
-  const torch::Tensor s = states.unsqueeze(0).expand({k, states.size(0), states.size(1)});
-  const torch::Tensor a = actions.unsqueeze(0).expand({k, actions.size(0), actions.size(-1)});
-  return mean_var_over_samples(predict_masked(s, a, sample_masks(k, gen)));
+  const torch::Tensor x = inputs(states, actions, "DynamicsModel::predict_mc");  // [B, in]
+  // The K samples share one input: an expanded view lets the net compute its first layer once.
+  const torch::Tensor out = net_->forward_masked(x.unsqueeze(0).expand({k, x.size(0), x.size(1)}), sample_masks(k, gen));
+  return mean_var_over_samples(states.unsqueeze(0) + target_norm_->denormalize(out));
 }
 
 torch::Tensor DynamicsModelImpl::loss(const torch::Tensor& states, const torch::Tensor& actions,

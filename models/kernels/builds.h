@@ -1,8 +1,11 @@
 #pragma once
 /// \file
-/// The per-instruction-set builds behind kernels::fast_tanh and kernels::mc_dropout_head, for
+/// The per-instruction-set builds behind kernels::fast_tanh, kernels::mc_dropout_head and
+/// kernels::small_mlp_forward, for
 /// dispatch.cpp and for tests that check every build on any CPU. Call the avx2 ones only when
 /// the CPU has AVX2 and FMA (cpu_has_avx2_fma()).
+
+#include "models/kernels/small_mlp.h"
 
 #include <cstdint>
 
@@ -19,5 +22,10 @@ void mc_head_avx2(const float* base, const float* a0, int64_t b_rows, int64_t h,
 void mc_head_generic(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                      const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                      const float* mask_last, const float* b_out, int64_t out_dim, float* out);
+
+void small_mlp_avx2(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
+                    int64_t n_layers, const float* const* masks, float* out);
+void small_mlp_generic(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
+                       int64_t n_layers, const float* const* masks, float* out);
 
 }  // namespace ar::kernels

@@ -2,6 +2,7 @@
 #include "models/kernels/builds.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
+#include "models/kernels/small_mlp.h"
 
 namespace ar::kernels {
 
@@ -19,6 +20,11 @@ void mc_dropout_head(const float* base, const float* a0, int64_t b_rows, int64_t
                      const float* mask_last, const float* b_out, int64_t out_dim, float* out) {
   (cpu_has_avx2_fma() ? mc_head_avx2 : mc_head_generic)(base, a0, b_rows, h, w1t, drop_idx, drop_off, k_samples,
                                                         w_out, mask_last, b_out, out_dim, out);
+}
+
+void small_mlp_forward(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
+                       int64_t n_layers, const float* const* masks, float* out) {
+  (cpu_has_avx2_fma() ? small_mlp_avx2 : small_mlp_generic)(x, k, b, x_k_stride, layers, n_layers, masks, out);
 }
 
 const char* fast_tanh_isa() { return cpu_has_avx2_fma() ? "avx2" : "generic"; }

@@ -27,11 +27,11 @@ inline float tanh_one(float a) {
   return abs_a < 0.0004f ? a : r;
 }
 
-void tanh_loop(const float* __restrict in, float* __restrict out, long n) {
+inline void tanh_loop(const float* __restrict in, float* __restrict out, long n) {
   for (long i = 0; i < n; ++i) out[i] = tanh_one(in[i]);
 }
 
-void tanh_loop_inplace(float* x, long n) {
+inline void tanh_loop_inplace(float* x, long n) {
   for (long i = 0; i < n; ++i) x[i] = tanh_one(x[i]);
 }
 

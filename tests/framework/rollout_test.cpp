@@ -172,20 +172,21 @@ TEST(AdaptiveRollout, StopsPerStartStateAndNeverStepsAFinishedRow) {
 
 TEST(AdaptiveRollout, ReplayNormalizationRescalesBothSidesOfTheTest) {
   // Divide model variance by 4 in the noisy dimension and value variance by 2: the test fires
-  // when (t + 1) / 4 > level / 2, i.e. at t + 1 > 2 level.
+  // when (t + 1) / 4 > level / 2, i.e. at t + 1 > 2 level. Levels keep both rules off a tie,
+  // where float rounding of the two variances would decide.
   at::Generator g = make_generator(0);
   LinearVarianceWorld w{10, {}};
   auto norm = std::make_unique<ReplayNormalization>(100, 16);
   norm->set(torch::tensor({1.0f, 4.0f, 1.0f}), 2.0);
   const Rollout replay_norm(adaptive("replay", 10), std::make_unique<AdaptiveHorizon>(20), std::move(norm));
   const Rollout raw(adaptive("none", 10));
-  const torch::Tensor s = starts({2.5f, 1.5f});
+  const torch::Tensor s = starts({2.6f, 1.6f});
   EXPECT_TRUE(torch::equal(replay_norm.run(s, {}, w.models(), g).horizon, torch::tensor({5, 3}, torch::kLong)));
   EXPECT_TRUE(torch::equal(raw.run(s, {}, w.models(), g).horizon, torch::tensor({2, 1}, torch::kLong)));
   // The recorded errors are the normalized ones.
   const RolloutResult r = replay_norm.run(s, {}, w.models(), g);
   EXPECT_NEAR(r.model_error[1][0].item<float>(), 2.0f / 4.0f, 1e-5);
-  EXPECT_NEAR(r.value_error[0][0].item<float>(), 2.5f / 2.0f, 1e-5);
+  EXPECT_NEAR(r.value_error[0][0].item<float>(), 2.6f / 2.0f, 1e-5);
 }
 
 TEST(AdaptiveRollout, IsCappedAtTheMaximumHorizon) {

@@ -6,6 +6,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <functional>
 
 namespace ar {
 namespace {
@@ -76,6 +77,26 @@ TEST(Mlp, MaskKeepRateMatchesOneMinusP) {
   }
 }
 
+TEST(DropoutMask, DrawsAreBernoulliAndIndependentOfTheirNeighbours) {
+  // Two 32-bit draws come from every 64-bit output of the mask's stream: check the rate and the
+  // pairs within one output (2i, 2i+1) and across outputs (2i+1, 2i+2) against p^2.
+  at::Generator g = make_generator(41);
+  const int64_t n = 400000;
+  const torch::Tensor dropped = dropout_mask({n}, 0.9, g).eq(0).to(torch::kDouble);
+  // Rate: sd sqrt(0.09 / n) = 0.00047; pairs: sd sqrt(0.0099 / (n / 2)) = 0.00022. 5 sd bounds.
+  EXPECT_NEAR(dropped.mean().item<double>(), 0.1, 0.0024);
+  const torch::Tensor even = dropped.slice(0, 0, n, 2), odd = dropped.slice(0, 1, n, 2);
+  EXPECT_NEAR((even * odd).mean().item<double>(), 0.01, 0.0011);
+  EXPECT_NEAR((odd.narrow(0, 0, n / 2 - 1) * even.narrow(0, 1, n / 2 - 1)).mean().item<double>(), 0.01, 0.0011);
+  // Consecutive masks differ; the same seed repeats them; an odd length is filled to the end.
+  at::Generator a = make_generator(43), b = make_generator(43);
+  const torch::Tensor m1 = dropout_mask({7, 33}, 0.5, a), m2 = dropout_mask({7, 33}, 0.5, a);
+  EXPECT_FALSE(torch::equal(m1, m2));
+  EXPECT_TRUE(torch::equal(m1, dropout_mask({7, 33}, 0.5, b)));
+  EXPECT_TRUE((m1.eq(0) | m1.eq(2.0f)).all().item<bool>());
+  EXPECT_THROW(dropout_mask({3}, 0.0, a), std::invalid_argument);
+}
+
 TEST(Mlp, FixedMasksGiveIdenticalOutputsForTheSameParticleAndDifferentOnesAcross) {
   Mlp net = make_mlp(MlpOptions(4, 2).hidden(32).dropout(0.3));
   at::Generator g = make_generator(11);
@@ -121,6 +142,44 @@ TEST(Mlp, AnExpandedSharedInputGivesTheSameOutputsAsItsCopy) {
   const torch::Tensor shared = net->forward_masked(x.unsqueeze(0).expand({8, 5, 4}), masks);
   const torch::Tensor copied = net->forward_masked(x.unsqueeze(0).expand({8, 5, 4}).contiguous(), masks);
   EXPECT_TRUE(torch::allclose(shared, copied, 0, 1e-6));
+}
+
+TEST(Mlp, NarrowNetsGiveTheSameOutputsWithAndWithoutAutograd) {
+  // Without autograd a net narrower than kSparseDropoutMinWidth runs kernels::small_mlp_forward;
+  // with autograd recording, torch ops. Every pass kind, for f's shape and a deeper one.
+  for (const MlpOptions& o : {MlpOptions(6, 4).hidden(8).dropout(0.05), MlpOptions(3, 2).hidden(16).hidden_layers(3).dropout(0.3)}) {
+    Mlp net = make_mlp(o, 29);
+    at::Generator g = make_generator(31);
+    const int64_t k = 10, b = 32;
+    const torch::Tensor x2 = torch::randn({b, o.in()}, g);
+    const torch::Tensor x3 = torch::randn({k, b, o.in()}, g);
+    const DropoutMasks masks = net->sample_masks(k, g);
+    const auto both = [&](const std::function<torch::Tensor()>& pass, const char* what) {
+      torch::Tensor with_grad, without;
+      {
+        torch::AutoGradMode on(true);
+        with_grad = pass().detach();
+      }
+      {
+        torch::NoGradGuard off;
+        without = pass();
+      }
+      ASSERT_EQ(with_grad.sizes(), without.sizes()) << what;
+      EXPECT_TRUE(torch::allclose(with_grad, without, 1e-5, 1e-6))
+          << what << " hidden " << o.hidden() << ": max |diff| " << (with_grad - without).abs().max().item<double>();
+    };
+    both([&] { return net->forward(x2); }, "forward [B, in]");
+    both([&] { return net->forward(x3); }, "forward [K, B, in]");
+    both([&] { return net->forward_masked(x3, masks); }, "forward_masked");
+    both([&] { return net->forward_masked(x2.unsqueeze(0).expand({k, b, o.in()}), masks); }, "forward_masked, shared input");
+    both([&] { return net->forward_weight_samples(x2, masks); }, "forward_weight_samples");
+    both([&] {
+      at::Generator same = make_generator(37);  // the same fresh masks on both sides
+      return net->forward_sampled(x3, same);
+    }, "forward_sampled");
+    torch::NoGradGuard off;
+    EXPECT_EQ(net->forward(torch::zeros({0, o.in()})).sizes(), torch::IntArrayRef({0, o.out()}));
+  }
 }
 
 // forward_weight_samples' dropped-unit correction against the dense per-sample pass it replaces.
@@ -303,6 +362,22 @@ TEST(MeanVarOverSamples, IsTheUnbiasedSampleVariance) {
   EXPECT_TRUE(torch::allclose(mv.mean, torch::tensor({3.0f, 2.0f})));
   EXPECT_TRUE(torch::allclose(mv.var, torch::tensor({4.0f, 0.0f})));
   EXPECT_THROW(mean_var_over_samples(torch::ones({1, 3})), std::invalid_argument);
+}
+
+TEST(MeanVarOverSamples, EqualsTorchVarMeanAndStaysDifferentiable) {
+  at::Generator g = make_generator(47);
+  const torch::Tensor x = torch::randn({10, 32, 4}, g) * 3 + 1;
+  const auto [ref_var, ref_mean] = torch::var_mean(x, 0, /*unbiased=*/true, /*keepdim=*/false);
+  for (const torch::Tensor& in : {x, x.transpose(1, 2).contiguous().transpose(1, 2)}) {  // contiguous or not
+    const MeanVar mv = mean_var_over_samples(in);
+    ASSERT_EQ(mv.mean.sizes(), ref_mean.sizes());
+    EXPECT_TRUE(torch::allclose(mv.mean, ref_mean, 1e-5, 1e-6));
+    EXPECT_TRUE(torch::allclose(mv.var, ref_var, 1e-5, 1e-6));
+  }
+  // With autograd recording, torch's reduction (so gradients flow).
+  const torch::Tensor p = x.clone().requires_grad_(true);
+  mean_var_over_samples(p).var.sum().backward();
+  EXPECT_TRUE(torch::allclose(p.grad(), 2 * (x - ref_mean) / 9, 1e-4, 1e-5));
 }
 
 TEST(OneHotActions, EncodesAndRejectsOutOfRange) {
