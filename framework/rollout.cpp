@@ -8,11 +8,58 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 namespace ar {
 namespace {
 
 constexpr double kVarianceFloor = 1e-8;
+
+// Host loops for the rollout's per-step bookkeeping on tensors of a few hundred elements: each
+// torch op there costs ~1-3 us of dispatch whatever its size, and a step had ~50 of them.
+
+// Every element finite? Float32 in one loop; other dtypes through torch.
+bool all_finite(const torch::Tensor& t) {
+  if (t.scalar_type() != torch::kFloat32) return torch::isfinite(t).all().item<bool>();
+  const torch::Tensor c = t.contiguous();
+  const float* p = c.data_ptr<float>();
+  bool ok = true;
+  for (int64_t i = 0; i < c.numel(); ++i) ok &= std::isfinite(p[i]);
+  return ok;
+}
+
+// Indices of the true entries of a bool vector [n].
+std::vector<int64_t> true_indices(const torch::Tensor& mask) {
+  const torch::Tensor c = mask.contiguous();
+  const bool* p = c.data_ptr<bool>();
+  std::vector<int64_t> idx;
+  idx.reserve(static_cast<size_t>(c.numel()));
+  for (int64_t i = 0; i < c.numel(); ++i) {
+    if (p[i]) idx.push_back(i);
+  }
+  return idx;
+}
+
+torch::Tensor index_tensor(std::vector<int64_t>& idx) {
+  return torch::from_blob(idx.data(), {static_cast<int64_t>(idx.size())}, torch::kLong).clone();
+}
+
+// mu + sqrt(var) * noise for K particles: mu, var [n, D], noise [K, n, D] -> [K, n, D].
+torch::Tensor resample(const torch::Tensor& mu, const torch::Tensor& var, const torch::Tensor& noise) {
+  const torch::Tensor m = mu.contiguous(), v = var.contiguous(), z = noise.contiguous();
+  const int64_t k = z.size(0), nd = m.numel();
+  torch::Tensor out = torch::empty(z.sizes());
+  const float* mp = m.data_ptr<float>();
+  const float* vp = v.data_ptr<float>();
+  const float* zp = z.data_ptr<float>();
+  float* op = out.data_ptr<float>();
+  std::vector<float> sd(static_cast<size_t>(nd));
+  for (int64_t i = 0; i < nd; ++i) sd[i] = std::sqrt(vp[i]);
+  for (int64_t s = 0; s < k; ++s) {
+    for (int64_t i = 0; i < nd; ++i) op[s * nd + i] = mp[i] + sd[i] * zp[s * nd + i];
+  }
+  return out;
+}
 
 template <typename T>
 [[noreturn]] void fail(const char* owner, const char* field, const T& value, const char* expected) {
@@ -219,12 +266,14 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
     torch::Tensor mean = start_states.clone();                                       // [B, D]
     torch::Tensor alive = active.defined() ? active.clone() : torch::ones({b}, torch::kBool);
     for (int64_t t = 0; t < max_h; ++t) {
-      const torch::Tensor idx = alive.nonzero().squeeze(1);  // rows still rolling out, [n]
-      if (idx.size(0) == 0) break;
+      std::vector<int64_t> alive_rows = true_indices(alive);  // rows still rolling out
+      const auto n = static_cast<int64_t>(alive_rows.size());
+      if (n == 0) break;
       steps_run = t + 1;
       // All B rows alive (the common case once few sampled transitions are terminal): no gathers
       // or scatters. `mean` and the kept tensors may alias; nothing below updates them in place.
-      const bool full = idx.size(0) == b;
+      const bool full = n == b;
+      const torch::Tensor idx = full ? torch::arange(b, torch::kLong) : index_tensor(alive_rows);  // [n]
       const torch::Tensor s_t = full ? mean : mean.index_select(0, idx);
       const torch::Tensor p_t = full ? particles : particles.index_select(1, idx);
       const torch::Tensor a_t = models.policy(s_t);
@@ -233,7 +282,7 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       const MeanVar mv = mean_var_over_samples(out);
       const torch::Tensor &var = mv.var, &mu = mv.mean;
       // A NaN would make every stop test false and run silently to the cap: fail loudly.
-      if (!torch::isfinite(var).all().item<bool>()) {
+      if (!all_finite(var)) {
         throw std::runtime_error("Rollout::run: the dynamics produced non-finite particles at step " +
                                  std::to_string(t) + "; expected finite states");
       }
@@ -241,51 +290,70 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       RolloutStepStats stats{t, var, torch::Tensor()};
       if (need_value) {
         stats.value_var = mean_var_over_samples(models.value_samples(mu, k)).var;
-        if (!torch::isfinite(stats.value_var).all().item<bool>()) {
+        if (!all_finite(stats.value_var)) {
           throw std::runtime_error("Rollout::run: the value samples are non-finite at step " + std::to_string(t) +
                                    "; expected finite values");
         }
         model_err[t].index_copy_(0, idx, norm_->model(var).amax(1).to(torch::kFloat32));
         value_err[t].index_copy_(0, idx, norm_->value(stats.value_var).to(torch::kFloat32));
       }
-      const torch::Tensor keep = rule_->should_stop(stats, *norm_).logical_not();
+      const torch::Tensor stop = rule_->should_stop(stats, *norm_).contiguous();
       const torch::Tensor r_t = models.reward(s_t, a_enc, mu);
-      const torch::Tensor term = models.terminal(mu);
-
-      // The transition whose stop test fires is not kept (Algorithm 2, lines 15-19).
-      if (keep.all().item<bool>()) {
+      const torch::Tensor term = models.terminal(mu).contiguous();
+      if (stop.scalar_type() != torch::kBool || stop.numel() != n || term.scalar_type() != torch::kBool ||
+          term.numel() != n) {
+        std::ostringstream os;
+        os << "Rollout::run: the stop test gave " << stop.sizes() << " " << stop.dtype() << " and the termination "
+           << "function " << term.sizes() << " " << term.dtype() << " at step " << t << "; expected bool [" << n << "]";
+        throw std::logic_error(os.str());
+      }
+      // keep: the transition is kept (Algorithm 2, lines 15-19: the one whose stop test fires is
+      // not); next_alive: kept and not terminal.
+      torch::Tensor keep = torch::empty({n}, torch::kBool), next_alive = torch::empty({n}, torch::kBool);
+      std::vector<int64_t> kept_rows;
+      {
+        const bool* sp = stop.data_ptr<bool>();
+        const bool* tp = term.data_ptr<bool>();
+        bool* kp = keep.data_ptr<bool>();
+        bool* ap = next_alive.data_ptr<bool>();
+        int64_t* hp = res.horizon.data_ptr<int64_t>();
+        for (int64_t i = 0; i < n; ++i) {
+          kp[i] = !sp[i];
+          ap[i] = kp[i] && !tp[i];
+          if (kp[i]) {
+            kept_rows.push_back(i);
+            ++hp[alive_rows[static_cast<size_t>(i)]];
+          }
+        }
+      }
+      const auto n_kept = static_cast<int64_t>(kept_rows.size());
+      if (n_kept == n) {
         s_parts.push_back(s_t);
         a_parts.push_back(a_t);
         r_parts.push_back(r_t);
         s2_parts.push_back(mu);
         term_parts.push_back(term);
         idx_parts.push_back(idx);
-        step_parts.push_back(torch::full({idx.size(0)}, t, torch::kLong));
-      } else {
-        const torch::Tensor kept = keep.nonzero().squeeze(1);
-        if (kept.size(0) > 0) {
-          s_parts.push_back(s_t.index_select(0, kept));
-          a_parts.push_back(a_t.index_select(0, kept));
-          r_parts.push_back(r_t.index_select(0, kept));
-          s2_parts.push_back(mu.index_select(0, kept));
-          term_parts.push_back(term.index_select(0, kept));
-          idx_parts.push_back(idx.index_select(0, kept));
-          step_parts.push_back(torch::full({kept.size(0)}, t, torch::kLong));
-        }
+        step_parts.push_back(torch::full({n}, t, torch::kLong));
+      } else if (n_kept > 0) {
+        const torch::Tensor kept = index_tensor(kept_rows);
+        s_parts.push_back(s_t.index_select(0, kept));
+        a_parts.push_back(a_t.index_select(0, kept));
+        r_parts.push_back(r_t.index_select(0, kept));
+        s2_parts.push_back(mu.index_select(0, kept));
+        term_parts.push_back(term.index_select(0, kept));
+        idx_parts.push_back(idx.index_select(0, kept));
+        step_parts.push_back(torch::full({n_kept}, t, torch::kLong));
       }
       if (!action_template.defined()) action_template = a_t.narrow(0, 0, 0);
-      const torch::Tensor next_alive = keep.logical_and(term.logical_not());
       // Noise for all B rows, then the active ones: row b's draws do not depend on the others.
       const torch::Tensor noise = options_.resample_ ? torch::randn({k, b, d}, gen) : torch::Tensor();
       if (full) {
-        res.horizon.add_(keep.to(torch::kLong));
-        particles = options_.resample_ ? mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise : out;
+        particles = options_.resample_ ? resample(mu, var, noise) : out;
         mean = mu;
         alive = next_alive;
       } else {
-        res.horizon.index_add_(0, idx, keep.to(torch::kLong));
-        particles = particles.index_copy(
-            1, idx, options_.resample_ ? mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise.index_select(1, idx) : out);
+        particles = particles.index_copy(1, idx, options_.resample_ ? resample(mu, var, noise.index_select(1, idx)) : out);
         mean = mean.index_copy(0, idx, mu);
         alive = alive.index_copy(0, idx, next_alive);
       }

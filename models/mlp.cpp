@@ -448,14 +448,22 @@ torch::Tensor one_hot_actions(const torch::Tensor& actions, int64_t n) {
     os << "one_hot_actions: dtype " << actions.dtype() << " is invalid; expected int64 indices";
     throw std::invalid_argument(os.str());
   }
-  if (actions.numel() > 0) {
-    const int64_t lo = actions.min().item<int64_t>(), hi = actions.max().item<int64_t>();
-    if (lo < 0 || hi >= n) {
-      throw std::invalid_argument("one_hot_actions: action index " + std::to_string(lo < 0 ? lo : hi) +
+  // One loop that checks and encodes (the rollout encodes every step; torch's min, max and
+  // one_hot were five ops of dispatch for a few dozen indices).
+  const torch::Tensor a = actions.contiguous();
+  std::vector<int64_t> shape(a.sizes().begin(), a.sizes().end());
+  shape.push_back(n);
+  torch::Tensor out = torch::zeros(shape);
+  const int64_t* ap = a.data_ptr<int64_t>();
+  float* op = out.data_ptr<float>();
+  for (int64_t i = 0; i < a.numel(); ++i) {
+    if (ap[i] < 0 || ap[i] >= n) {
+      throw std::invalid_argument("one_hot_actions: action index " + std::to_string(ap[i]) +
                                   " is invalid; expected a value in [0, " + std::to_string(n) + ")");
     }
+    op[i * n + ap[i]] = 1.0f;
   }
-  return torch::one_hot(actions, n).to(torch::kFloat32);
+  return out;
 }
 
 }  // namespace ar

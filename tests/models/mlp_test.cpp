@@ -385,6 +385,11 @@ TEST(OneHotActions, EncodesAndRejectsOutOfRange) {
   EXPECT_TRUE(torch::equal(e, torch::tensor({{0.f, 1.f}, {1.f, 0.f}, {0.f, 1.f}})));
   EXPECT_THROW(one_hot_actions(torch::tensor({2}, torch::kLong), 2), std::invalid_argument);
   EXPECT_THROW(one_hot_actions(torch::tensor({0.5f}), 2), std::invalid_argument);
+  EXPECT_THROW(one_hot_actions(torch::tensor({0, -1}, torch::kLong), 2), std::invalid_argument);
+  // Any leading shape, strided input included.
+  const torch::Tensor idx = torch::tensor({{0, 2}, {1, 1}}, torch::kLong).t();  // [[0, 1], [2, 1]]
+  EXPECT_TRUE(torch::equal(one_hot_actions(idx, 3), torch::one_hot(idx.contiguous(), 3).to(torch::kFloat32)));
+  EXPECT_EQ(one_hot_actions(torch::zeros({0}, torch::kLong), 4).sizes(), torch::IntArrayRef({0, 4}));
 }
 
 }  // namespace
