@@ -12,6 +12,7 @@
 namespace ar::kernels {
 
 bool cpu_has_avx2_fma();
+bool cpu_has_avx512();
 
 void tanh_avx2(const float* in, float* out, long n);
 void tanh_generic(const float* in, float* out, long n);
@@ -19,6 +20,9 @@ void tanh_generic(const float* in, float* out, long n);
 void mc_head_avx2(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                   const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                   const float* mask_last, const float* b_out, int64_t out_dim, float* out);
+void mc_head_avx512(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
+                    const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
+                    const float* mask_last, const float* b_out, int64_t out_dim, float* out);
 void mc_head_generic(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                      const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                      const float* mask_last, const float* b_out, int64_t out_dim, float* out);

@@ -11,6 +11,11 @@ bool cpu_has_avx2_fma() {
   return yes;
 }
 
+bool cpu_has_avx512() {
+  static const bool yes = cpu_has_avx2_fma() && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+  return yes;
+}
+
 void fast_tanh(const float* in, float* out, int64_t n) {
   (cpu_has_avx2_fma() ? tanh_avx2 : tanh_generic)(in, out, static_cast<long>(n));
 }
@@ -18,7 +23,7 @@ void fast_tanh(const float* in, float* out, int64_t n) {
 void mc_dropout_head(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                      const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                      const float* mask_last, const float* b_out, int64_t out_dim, float* out) {
-  (cpu_has_avx2_fma() ? mc_head_avx2 : mc_head_generic)(base, a0, b_rows, h, w1t, drop_idx, drop_off, k_samples,
+  (cpu_has_avx512() ? mc_head_avx512 : cpu_has_avx2_fma() ? mc_head_avx2 : mc_head_generic)(base, a0, b_rows, h, w1t, drop_idx, drop_off, k_samples,
                                                         w_out, mask_last, b_out, out_dim, out);
 }
 

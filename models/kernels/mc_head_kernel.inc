@@ -34,7 +34,8 @@ inline void mul_into(float* __restrict d, const float* __restrict x, const float
   for (int64_t j = 0; j < n; ++j) d[j] = x[j] * y[j];
 }
 
-constexpr int64_t kChunk = 64;  // hidden units per register block (8 AVX2 registers)
+// Hidden units per register block: 8 AVX2 registers (of 16), 4 AVX-512 ones (128 ran slower).
+constexpr int64_t kChunk = 64;
 
 inline float dot_chunk(const float* __restrict x, const float* __restrict y) {
   float part[8] = {0, 0, 0, 0, 0, 0, 0, 0};

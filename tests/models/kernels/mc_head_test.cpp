@@ -63,6 +63,7 @@ TEST(McHead, EveryBuildMatchesAPlainReference) {
   for (const Case& c : cases) {
     check_case(c, mc_head_generic, "generic");
     if (cpu_has_avx2_fma()) check_case(c, mc_head_avx2, "avx2");
+    if (cpu_has_avx512()) check_case(c, mc_head_avx512, "avx512");
   }
 }
 
