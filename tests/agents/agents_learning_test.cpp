@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <string>
+
 namespace ar {
 namespace {
 
@@ -39,12 +41,22 @@ double random_policy_return(Env& env, int episodes) {
 }
 
 TEST(DynaQSlow, ClearlyBeatsARandomPolicyOnCartPoleWithin60Episodes) {
-  CartPole env;
-  DynaQAgent agent(DynaQConfig{}, env.observation_space(), env.action_space(), cartpole_terminal, RunRngs(0));
-  const auto metrics = train(env, agent, LoopOptions().episodes(60).env_seed(RunRngs(0).env_seed));
+  // One seed is a coin toss at this budget: the last-10 mean of seeds 0-7 ranged from 19 to 263
+  // (median ~150; compare_agents --strategies none --seeds 8 --episodes 60). The mean over five
+  // seeds has a standard error of ~40, so 2x random (~44) fails a working agent rarely and a
+  // broken one (~22) always.
   CartPole renv;
   const double random = random_policy_return(renv, 100);
-  EXPECT_GT(last_mean(metrics, 10), 3 * random) << "random " << random;
+  double sum = 0;
+  std::string per_seed;
+  for (uint64_t seed = 0; seed < 5; ++seed) {
+    CartPole env;
+    DynaQAgent agent(DynaQConfig{}, env.observation_space(), env.action_space(), cartpole_terminal, RunRngs(seed));
+    const auto metrics = train(env, agent, LoopOptions().episodes(60).env_seed(RunRngs(seed).env_seed));
+    sum += last_mean(metrics, 10);
+    per_seed += " " + std::to_string(last_mean(metrics, 10));
+  }
+  EXPECT_GT(sum / 5, 2 * random) << "random " << random << ", per seed" << per_seed;
 }
 
 TEST(DdpgSlow, ClearlyBeatsARandomPolicyOnPendulumWithin40Episodes) {
