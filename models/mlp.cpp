@@ -1,5 +1,6 @@
 #include "models/mlp.h"
 
+#include "models/kernels/dense.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
 #include "models/kernels/small_mlp.h"
@@ -35,6 +36,17 @@ struct FastTanh : public torch::autograd::Function<FastTanh> {
     return {torch::tanh_backward(grad[0], ctx->get_saved_variables()[0])};
   }
 };
+
+// x [N, in] times wt [in, out], plus bias [out] when defined, through kernels::dense_affine
+// when it takes the width; undefined otherwise (the caller uses BLAS). x, wt contiguous.
+torch::Tensor fast_affine(const torch::Tensor& x, const torch::Tensor& wt, const torch::Tensor& bias) {
+  const int64_t out = wt.size(1);
+  if (!kernels::dense_affine_takes(out) || !x.is_contiguous() || !wt.is_contiguous()) return {};
+  torch::Tensor y = torch::empty({x.size(0), out});
+  kernels::dense_affine(x.data_ptr<float>(), x.size(0), x.size(1), wt.data_ptr<float>(),
+                        bias.defined() ? bias.data_ptr<float>() : nullptr, out, y.data_ptr<float>());
+  return y;
+}
 
 }  // namespace
 
@@ -284,7 +296,11 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
   std::vector<torch::Tensor> h(hidden + 1), act(hidden);
   h[0] = x;
   for (size_t l = 0; l < hidden; ++l) {
-    act[l] = activation(torch::addmm(biases_[l], h[l], weights_[l].t()));
+    // Hidden layer 1 has its transpose cached for the K-sample kernels: the dense kernel can
+    // take it (V's 256 x 256 product, the largest of a training pass).
+    torch::Tensor z = l == 1 ? fast_affine(h[l], transposed_hidden_weight(), biases_[l]) : torch::Tensor();
+    if (!z.defined()) z = torch::addmm(biases_[l], h[l], weights_[l].t());
+    act[l] = activation(std::move(z));
     h[l + 1] = masks.empty() ? act[l] : act[l] * masks[l];
   }
   const torch::Tensor diff = torch::addmm(biases_[hidden], h[hidden], weights_[hidden].t()) - target;
@@ -298,10 +314,12 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
   };
   torch::Tensor dz = diff * (2.0 / static_cast<double>(diff.numel()));  // d loss / d output
   for (size_t l = hidden + 1; l-- > 0;) {
-    accumulate(weights_[l], dz.t().mm(h[l]));
+    torch::Tensor dw = fast_affine(dz.t().contiguous(), h[l], torch::Tensor());  // [out_l, in_l]
+    accumulate(weights_[l], dw.defined() ? dw : dz.t().mm(h[l]));
     accumulate(biases_[l], dz.sum(0));
     if (l == 0) break;
-    torch::Tensor dh = dz.mm(weights_[l]);
+    torch::Tensor dh = fast_affine(dz, weights_[l], torch::Tensor());  // [N, in_l]
+    if (!dh.defined()) dh = dz.mm(weights_[l]);
     if (!masks.empty()) dh.mul_(masks[l - 1]);
     dz = torch::tanh_backward(dh, act[l - 1]);
   }
@@ -381,9 +399,14 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
   torch::Tensor a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));  // [B, H]
   // In place only without autograd: tanh's backward needs its output unchanged.
   a0 = autograd ? a0 * scale : a0.mul_(scale);
-  const torch::Tensor base = torch::addmm(biases_[1], a0, w1.t());  // [B, H]
   const torch::Tensor& m0 = masks.layers[0];
   if (n_layers == 2 && !autograd) {
+    const torch::Tensor& w1t = transposed_hidden_weight();
+    torch::Tensor base = torch::empty({b, h_width});
+    if (!kernels::dense_affine(a0.data_ptr<float>(), b, h_width, w1t.data_ptr<float>(), biases_[1].data_ptr<float>(),
+                               h_width, base.data_ptr<float>())) {
+      base = torch::addmm(biases_[1], a0, w1.t());  // [B, H]
+    }
     // The paper's depth without autograd: one fused kernel finishes every sample and row.
     const torch::Tensor m0c = m0.contiguous();
     const float* mp = m0c.data_ptr<float>();
@@ -395,7 +418,6 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
       }
       drop_off[static_cast<size_t>(s) + 1] = static_cast<int64_t>(drop_idx.size());
     }
-    const torch::Tensor& w1t = transposed_hidden_weight();
     const torch::Tensor w2 = weights_[2].contiguous(), b2 = biases_[2].contiguous();
     const torch::Tensor m1 = masks.layers[1].contiguous();
     torch::Tensor out = torch::empty({k, b, w2.size(0)});
@@ -404,6 +426,7 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
                              b2.data_ptr<float>(), w2.size(0), out.data_ptr<float>());
     return out;
   }
+  const torch::Tensor base = torch::addmm(biases_[1], a0, w1.t());  // [B, H]
   const torch::Tensor dropped = m0.eq(0);                                                                  // [K, H]
   const int64_t dmax = dropped.sum(1).max().item<int64_t>();
   torch::Tensor h;

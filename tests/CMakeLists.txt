@@ -10,7 +10,7 @@ ar_add_test(envs_tests
   SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/termination_test.cpp
   LIBS ar::envs)
 ar_add_test(models_tests
-  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp
+  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp models/kernels/dense_test.cpp
   LIBS ar::models ar::framework)
 ar_add_test(framework_tests
   SOURCES framework/experiment_test.cpp framework/io_test.cpp framework/loop_test.cpp framework/replay_test.cpp

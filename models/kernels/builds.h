@@ -23,6 +23,9 @@ void mc_head_avx2(const float* base, const float* a0, int64_t b_rows, int64_t h,
 void mc_head_avx512(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                     const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                     const float* mask_last, const float* b_out, int64_t out_dim, float* out);
+// out must be a multiple of 16 (dense_affine checks).
+void dense_affine_avx512(const float* x, int64_t rows, int64_t in, const float* wt, const float* bias, int64_t out,
+                         float* y);
 void mc_head_generic(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                      const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                      const float* mask_last, const float* b_out, int64_t out_dim, float* out);

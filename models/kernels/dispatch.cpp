@@ -1,5 +1,6 @@
 // Run-time choice between the AVX2+FMA and the generic builds of every kernel.
 #include "models/kernels/builds.h"
+#include "models/kernels/dense.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
 #include "models/kernels/small_mlp.h"
@@ -30,6 +31,14 @@ void mc_dropout_head(const float* base, const float* a0, int64_t b_rows, int64_t
 void small_mlp_forward(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
                        int64_t n_layers, const float* const* masks, float* out) {
   (cpu_has_avx2_fma() ? small_mlp_avx2 : small_mlp_generic)(x, k, b, x_k_stride, layers, n_layers, masks, out);
+}
+
+bool dense_affine_takes(int64_t out) { return cpu_has_avx512() && out > 0 && out % 16 == 0; }
+
+bool dense_affine(const float* x, int64_t rows, int64_t in, const float* wt, const float* bias, int64_t out, float* y) {
+  if (!dense_affine_takes(out)) return false;
+  dense_affine_avx512(x, rows, in, wt, bias, out, y);
+  return true;
 }
 
 const char* fast_tanh_isa() { return cpu_has_avx2_fma() ? "avx2" : "generic"; }

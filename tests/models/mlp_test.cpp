@@ -267,10 +267,13 @@ TEST(Mlp, WeightSamplesRejectBadShapes) {
 }
 
 TEST(Mlp, HandWrittenMseBackwardEqualsAutograd) {
+  // Widths 16 and 80 (64 + 16) take both column blocks of the AVX-512 dense kernel where the
+  // CPU has it; 12 never does.
+  for (int64_t width : {12, 16, 80})
   for (int64_t layers : {1, 2, 3}) {
     for (double p : {0.0, 0.1}) {
-      Mlp a = make_mlp(MlpOptions(5, 3).hidden(16).hidden_layers(layers).dropout(p), 9);
-      Mlp b = make_mlp(MlpOptions(5, 3).hidden(16).hidden_layers(layers).dropout(p), 9);
+      Mlp a = make_mlp(MlpOptions(5, 3).hidden(width).hidden_layers(layers).dropout(p), 9);
+      Mlp b = make_mlp(MlpOptions(5, 3).hidden(width).hidden_layers(layers).dropout(p), 9);
       at::Generator gx = make_generator(10), ga = make_generator(11), gb = make_generator(11);
       const torch::Tensor x = torch::randn({12, 5}, gx), y = torch::randn({12, 3}, gx);
       // Twice: the second pass must add to the gradients of the first, as backward() does.
@@ -281,12 +284,12 @@ TEST(Mlp, HandWrittenMseBackwardEqualsAutograd) {
         loss.backward();
         theirs = loss.item<double>();
       }
-      EXPECT_NEAR(ours, theirs, 1e-6 * std::abs(theirs)) << "layers " << layers << " p " << p;
+      EXPECT_NEAR(ours, theirs, 1e-6 * std::abs(theirs)) << "width " << width << " layers " << layers << " p " << p;
       for (size_t i = 0; i < a->num_linear_layers(); ++i) {
         EXPECT_TRUE(torch::allclose(a->weight(i).grad(), b->weight(i).grad(), 1e-5, 1e-6))
-            << "layers " << layers << " p " << p << " weight " << i;
+            << "width " << width << " layers " << layers << " p " << p << " weight " << i;
         EXPECT_TRUE(torch::allclose(a->bias(i).grad(), b->bias(i).grad(), 1e-5, 1e-6))
-            << "layers " << layers << " p " << p << " bias " << i;
+            << "width " << width << " layers " << layers << " p " << p << " bias " << i;
       }
       EXPECT_THROW(a->mse_backward(x, y.narrow(1, 0, 2), ga), std::invalid_argument);
     }
