@@ -46,6 +46,10 @@ torch::Tensor index_tensor(std::vector<int64_t>& idx) {
 
 // mu + sqrt(var) * noise for K particles: mu, var [n, D], noise [K, n, D] -> [K, n, D].
 torch::Tensor resample(const torch::Tensor& mu, const torch::Tensor& var, const torch::Tensor& noise) {
+  if (mu.scalar_type() != torch::kFloat32 || var.scalar_type() != torch::kFloat32 ||
+      noise.scalar_type() != torch::kFloat32) {
+    return mu.unsqueeze(0) + var.sqrt().unsqueeze(0) * noise;
+  }
   const torch::Tensor m = mu.contiguous(), v = var.contiguous(), z = noise.contiguous();
   const int64_t k = z.size(0), nd = m.numel();
   torch::Tensor out = torch::empty(z.sizes());

@@ -298,7 +298,9 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
   for (size_t l = 0; l < hidden; ++l) {
     // Hidden layer 1 has its transpose cached for the K-sample kernels: the dense kernel can
     // take it (V's 256 x 256 product, the largest of a training pass).
-    torch::Tensor z = l == 1 ? fast_affine(h[l], transposed_hidden_weight(), biases_[l]) : torch::Tensor();
+    torch::Tensor z = l == 1 && kernels::dense_affine_takes(weights_[l].size(0))
+                          ? fast_affine(h[l], transposed_hidden_weight(), biases_[l])
+                          : torch::Tensor();
     if (!z.defined()) z = torch::addmm(biases_[l], h[l], weights_[l].t());
     act[l] = activation(std::move(z));
     h[l + 1] = masks.empty() ? act[l] : act[l] * masks[l];
@@ -314,11 +316,12 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
   };
   torch::Tensor dz = diff * (2.0 / static_cast<double>(diff.numel()));  // d loss / d output
   for (size_t l = hidden + 1; l-- > 0;) {
-    torch::Tensor dw = fast_affine(dz.t().contiguous(), h[l], torch::Tensor());  // [out_l, in_l]
+    const bool fast = kernels::dense_affine_takes(weights_[l].size(1));
+    torch::Tensor dw = fast ? fast_affine(dz.t().contiguous(), h[l], torch::Tensor()) : torch::Tensor();  // [out_l, in_l]
     accumulate(weights_[l], dw.defined() ? dw : dz.t().mm(h[l]));
     accumulate(biases_[l], dz.sum(0));
     if (l == 0) break;
-    torch::Tensor dh = fast_affine(dz, weights_[l], torch::Tensor());  // [N, in_l]
+    torch::Tensor dh = fast ? fast_affine(dz, weights_[l], torch::Tensor()) : torch::Tensor();  // [N, in_l]
     if (!dh.defined()) dh = dz.mm(weights_[l]);
     if (!masks.empty()) dh.mul_(masks[l - 1]);
     dz = torch::tanh_backward(dh, act[l - 1]);

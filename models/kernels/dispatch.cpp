@@ -30,7 +30,13 @@ void mc_dropout_head(const float* base, const float* a0, int64_t b_rows, int64_t
 
 void small_mlp_forward(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
                        int64_t n_layers, const float* const* masks, float* out) {
+  ++small_mlp_calls();
   (cpu_has_avx2_fma() ? small_mlp_avx2 : small_mlp_generic)(x, k, b, x_k_stride, layers, n_layers, masks, out);
+}
+
+int64_t& small_mlp_calls() {
+  thread_local int64_t calls = 0;
+  return calls;
 }
 
 bool dense_affine_takes(int64_t out) { return cpu_has_avx512() && out > 0 && out % 16 == 0; }

@@ -2,12 +2,12 @@
 // mc_head.h for the contract). Internal linkage only, so the two builds never merge at link time.
 // The inner loops run over one contiguous hidden row and have no branches: the compiler
 // vectorises them.
+#include "models/kernels/buffer.inc"
 #include "models/kernels/tanh_kernel.inc"
 
 #include <cstddef>
 #include <cstring>
 #include <cstdint>
-#include <vector>
 
 namespace {
 
@@ -67,9 +67,9 @@ inline void head_row_blocked(const float* __restrict base_b, const float* __rest
 void mc_head_impl(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                   const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                   const float* mask_last, const float* b_out, int64_t out_dim, float* out) {
-  std::vector<float> acc(static_cast<size_t>(h));
-  std::vector<float> wm(static_cast<size_t>(out_dim * h));
-  std::vector<float> sums(static_cast<size_t>(out_dim));
+  Buffer<float> acc(static_cast<size_t>(h));
+  Buffer<float> wm(static_cast<size_t>(out_dim * h));
+  Buffer<float> sums(static_cast<size_t>(out_dim));
   float* a = acc.data();
   const bool blocked = h % kChunk == 0;
   for (int64_t k = 0; k < k_samples; ++k) {

@@ -25,4 +25,7 @@ struct DenseLayer {
 void small_mlp_forward(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
                        int64_t n_layers, const float* const* masks, float* out);
 
+/// Calls of small_mlp_forward made on the calling thread (instrumentation for tests).
+int64_t& small_mlp_calls();
+
 }  // namespace ar::kernels

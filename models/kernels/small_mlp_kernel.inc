@@ -1,12 +1,11 @@
 // Body of the small-MLP kernel, included by small_mlp_avx2.cpp and small_mlp_generic.cpp (see
 // small_mlp.h for the contract). Internal linkage only, so the two builds never merge.
 #include "models/kernels/small_mlp.h"
+#include "models/kernels/buffer.inc"
 #include "models/kernels/tanh_kernel.inc"
 
-#include <algorithm>
 #include <cstdint>
 #include <cstring>
-#include <vector>
 
 namespace {
 
@@ -96,21 +95,22 @@ inline void apply_mask(float* __restrict h, int64_t k, int64_t b, int64_t width,
 void small_mlp_impl(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const ar::kernels::DenseLayer* layers,
                     int64_t n_layers, const float* const* masks, float* out) {
   // Buffers reused across calls on a thread: the rollout calls this every step.
-  thread_local std::vector<float> wt, buf_a, buf_b;
+  thread_local Buffer<float> wt, buf_a, buf_b;
   int64_t wt_size = 0, widest = 1;
   for (int64_t l = 0; l < n_layers; ++l) {
     wt_size += layers[l].in * layers[l].out;
-    widest = std::max(widest, layers[l].out);
+    widest = layers[l].out > widest ? layers[l].out : widest;
   }
-  wt.resize(static_cast<size_t>(wt_size));
-  std::vector<const float*> wts(static_cast<size_t>(n_layers));
+  wt.reserve(static_cast<size_t>(wt_size));
+  Buffer<const float*> wts_buf(static_cast<size_t>(n_layers));
+  const float** wts = wts_buf.data();
   float* dst = wt.data();
   for (int64_t l = 0; l < n_layers; ++l) {
     const ar::kernels::DenseLayer& L = layers[l];
     for (int64_t o = 0; o < L.out; ++o) {
       for (int64_t j = 0; j < L.in; ++j) dst[j * L.out + o] = L.weight[o * L.in + j];
     }
-    wts[static_cast<size_t>(l)] = dst;
+    wts[l] = dst;
     dst += L.in * L.out;
   }
   const int64_t rows = k * b;
@@ -121,8 +121,8 @@ void small_mlp_impl(const float* x, int64_t k, int64_t b, int64_t x_k_stride, co
     }
     return;
   }
-  buf_a.resize(static_cast<size_t>(rows * widest));
-  buf_b.resize(static_cast<size_t>(rows * widest));
+  buf_a.reserve(static_cast<size_t>(rows * widest));
+  buf_b.reserve(static_cast<size_t>(rows * widest));
   float* h = buf_a.data();
   float* next = buf_b.data();
   const int64_t w0 = first.out;
@@ -130,7 +130,7 @@ void small_mlp_impl(const float* x, int64_t k, int64_t b, int64_t x_k_stride, co
     // One input for all samples: the first layer (before its mask) once, then K copies.
     affine(x, b, first.in, wts[0], first.bias, w0, h);
     tanh_loop_inplace(h, static_cast<long>(b * w0));
-    for (int64_t s = 1; s < k; ++s) std::copy(h, h + b * w0, h + s * b * w0);
+    for (int64_t s = 1; s < k; ++s) std::memcpy(h + s * b * w0, h, static_cast<size_t>(b * w0) * sizeof(float));
   } else {
     for (int64_t s = 0; s < k; ++s) affine(x + s * x_k_stride, b, first.in, wts[0], first.bias, w0, h + s * b * w0);
     tanh_loop_inplace(h, static_cast<long>(rows * w0));
@@ -140,11 +140,13 @@ void small_mlp_impl(const float* x, int64_t k, int64_t b, int64_t x_k_stride, co
     const ar::kernels::DenseLayer& L = layers[l];
     const bool last = l == n_layers - 1;
     float* y = last ? out : next;
-    affine(h, rows, L.in, wts[static_cast<size_t>(l)], L.bias, L.out, y);
+    affine(h, rows, L.in, wts[l], L.bias, L.out, y);
     if (last) break;
     tanh_loop_inplace(y, static_cast<long>(rows * L.out));
     if (masks != nullptr) apply_mask(y, k, b, L.out, masks[l]);
-    std::swap(h, next);
+    float* const t = h;
+    h = next;
+    next = t;
   }
 }
 

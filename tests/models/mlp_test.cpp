@@ -1,5 +1,6 @@
 // MC-dropout MLP: exact identities without dropout, statistical bounds with it.
 #include "framework/seeding.h"
+#include "models/kernels/small_mlp.h"
 #include "models/mlp.h"
 
 #include <gtest/gtest.h>
@@ -158,11 +159,15 @@ TEST(Mlp, NarrowNetsGiveTheSameOutputsWithAndWithoutAutograd) {
       torch::Tensor with_grad, without;
       {
         torch::AutoGradMode on(true);
+        const int64_t calls = kernels::small_mlp_calls();
         with_grad = pass().detach();
+        EXPECT_EQ(kernels::small_mlp_calls(), calls) << what << ": autograd must take the torch path";
       }
       {
         torch::NoGradGuard off;
+        const int64_t calls = kernels::small_mlp_calls();
         without = pass();
+        EXPECT_EQ(kernels::small_mlp_calls(), calls + 1) << what << ": the kernel did not run";
       }
       ASSERT_EQ(with_grad.sizes(), without.sizes()) << what;
       EXPECT_TRUE(torch::allclose(with_grad, without, 1e-5, 1e-6))
