@@ -405,11 +405,8 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
   const torch::Tensor& m0 = masks.layers[0];
   if (n_layers == 2 && !autograd) {
     const torch::Tensor& w1t = transposed_hidden_weight();
-    torch::Tensor base = torch::empty({b, h_width});
-    if (!kernels::dense_affine(a0.data_ptr<float>(), b, h_width, w1t.data_ptr<float>(), biases_[1].data_ptr<float>(),
-                               h_width, base.data_ptr<float>())) {
-      base = torch::addmm(biases_[1], a0, w1.t());  // [B, H]
-    }
+    torch::Tensor base = fast_affine(a0, w1t, biases_[1]);      // [B, H]
+    if (!base.defined()) base = torch::addmm(biases_[1], a0, w1.t());
     // The paper's depth without autograd: one fused kernel finishes every sample and row.
     const torch::Tensor m0c = m0.contiguous();
     const float* mp = m0c.data_ptr<float>();
