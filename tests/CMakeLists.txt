@@ -72,3 +72,10 @@ if(AR_BUILD_EXPERIMENTS)
     set_tests_properties(perf_compare.smoke PROPERTIES PASS_REGULAR_EXPRESSION "\\| fixed5 \\|.*Two fixed5 runs at once")
   endif()
 endif()
+
+# The statistics of the strategy-difference script (Student t quantiles, Welch's interval) on known cases.
+if(Python3_Interpreter_FOUND)
+  add_test(NAME strategy_differences.self_test
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/strategy_differences.py --self-test)
+  set_tests_properties(strategy_differences.self_test PROPERTIES PASS_REGULAR_EXPRESSION "self-test: ok")
+endif()
