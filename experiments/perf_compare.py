@@ -79,15 +79,15 @@ def main():
                 peer["rss_mb"] = rss
                 raw["peer"][label].append(peer)
 
-    # Two runs at once against one alone, measured back to back. Both of the pair run seed 0,
-    # the same work as the single run (another seed's rollouts stop at other times and would
-    # not compare like for like).
+    # Two runs at once against one alone, interleaved (single, pair, single, pair, ...) so that
+    # both see the same drift of the shared machine's load. Both of the pair run seed 0, the
+    # same work as the single run (another seed's rollouts stop at other times and would not
+    # compare like for like).
     par_label = "fixed5" if "fixed5" in wanted else wanted[0]
     flags = dict(STRATEGIES)[par_label]
-    single = [run_with_rss([args.bench, *flags, "--steps", str(args.steps), "--seed", "0"], env)[0]["steps_per_s"]
-              for _ in range(args.repeats)]
-    pair_totals = []
+    single, pair_totals = [], []
     for _ in range(args.repeats):
+        single.append(run_with_rss([args.bench, *flags, "--steps", str(args.steps), "--seed", "0"], env)[0]["steps_per_s"])
         procs = [subprocess.Popen([args.bench, *flags, "--steps", str(args.steps), "--seed", "0"],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True) for _ in range(2)]
         outs = [p.communicate()[0] for p in procs]
