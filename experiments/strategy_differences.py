@@ -105,8 +105,12 @@ def per_seed_means(out, strategy, lo, hi):
 def report(out, pairs, lo, hi):
     lines = [f"Episodes {lo}..{hi - 1}, per-seed mean return; difference a - b with 95% CI (Welch).", "",
              "| a | b | seeds | mean a | mean b | a - b | t | df |", "|---|---|---|---|---|---|---|---|"]
+    means = {}  # a strategy in several pairs is read once
+    for s in (s for pair in pairs for s in pair):
+        if s not in means:
+            means[s] = per_seed_means(out, s, lo, hi)
     for a, b in pairs:
-        xa, xb = per_seed_means(out, a, lo, hi), per_seed_means(out, b, lo, hi)
+        xa, xb = means[a], means[b]
         if len(xa) < 2 or len(xb) < 2:
             sys.exit(f"strategy_differences: '{a}' has {len(xa)} and '{b}' {len(xb)} runs; expected >= 2 each")
         diff, half, t, df = welch(xa, xb)
