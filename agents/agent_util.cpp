@@ -83,8 +83,15 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
                         torch::zeros_like(terminal)});
 }
 
+void check_target_hook(const Rollout& rollout, bool agent_has_hook, const std::string& agent) {
+  if (rollout.rule().expands_targets() && !agent_has_hook) {
+    throw std::invalid_argument("strategy '" + rollout.label() + "' expands value targets, which agent '" + agent +
+                                "' does not support; expected an agent with a target hook (vlearning, dynaq)");
+  }
+}
+
 UpdateInfo dyna_update(int64_t env_step, const DynaParts& p, const std::function<void(const TransitionBatch&)>& train_real,
-                       const std::function<void(const TransitionBatch&)>& train_simulated) {
+                       const std::function<void(const TransitionBatch&)>& train_simulated, const TargetHook& targets) {
   UpdateInfo info;
   if (p.replay.size() < std::max({p.learning_starts, p.batch, int64_t{2}})) return info;
   info.learned = true;
@@ -93,6 +100,17 @@ UpdateInfo dyna_update(int64_t env_step, const DynaParts& p, const std::function
   // Algorithm 3, lines 9-12: the models and the agent's own networks on N real transitions.
   const TransitionBatch b = p.replay.sample(p.batch, p.rngs.replay);
   p.model.train(b, p.replay, p.rngs.dropout);
+  if (p.rollout.rule().expands_targets()) {
+    if (!targets.train) check_target_hook(p.rollout, false, "this agent");
+    // STEVE: the rollout from s' only shapes the real batch's targets.
+    const torch::Tensor active = b.terminated.logical_not();
+    const RolloutResult sim = p.rollout.run(b.next_states, active, p.models, p.rngs.dropout);
+    summarize_rollout(sim, active, info);
+    const torch::Tensor depth = sim.expansion.depth.masked_select(active);
+    info.mean_horizon = depth.numel() ? depth.to(torch::kDouble).mean().item<double>() : 0.0;
+    targets.train(b, expanded_targets(b.rewards, b.terminated, sim.expansion, targets.gamma));
+    return info;
+  }
   train_real(b);
   // Lines 13-19: roll out from the sampled s', train on N_rollout simulated transitions.
   learn_from_rollout(p.rollout, b, p.models, p.rollout_samples, p.rngs.dropout, p.rngs.replay, train_simulated, info);

@@ -69,15 +69,34 @@ struct DynaParts {
   int64_t learning_starts;  ///< learning starts at max(learning_starts, batch, 2) stored transitions
 };
 
+/// The target hook of the Dyna step, for rules that expand targets instead of adding
+/// simulated transitions (HorizonRule::expands_targets, STEVE).
+struct TargetHook {
+  /// The agent's discount.
+  double gamma = 0.99;
+  /// Trains on the real batch with targets [N] in place of the agent's own. Unset: the agent
+  /// does not support target-expanding rules.
+  std::function<void(const TransitionBatch&, const torch::Tensor&)> train;
+};
+
+/// Throws std::invalid_argument naming the agent and the rule when `rollout`'s rule expands
+/// targets and the agent has no target hook (constructors call it, so a bad pairing fails
+/// before any run starts).
+void check_target_hook(const Rollout& rollout, bool agent_has_hook, const std::string& agent);
+
 /// One Dyna step after env step `env_step` (the one place the real half of every agent's
 /// update() lives): nothing until the replay holds enough; then refit f's normalizers when due,
 /// the rollout's on_env_step (rule schedules, normalizer refresh; replay generator), N real
 /// transitions (replay generator), one model step on f and r (dropout generator), `train_real`
 /// on the real batch, and learn_from_rollout with `train_simulated` (rollout from the dropout
 /// generator, pick from the replay generator). Returns the step's UpdateInfo.
+/// With a target-expanding rule the rollout runs before any value training, no simulated
+/// transition is trained on, and `targets.train` gets the real batch with expanded_targets()
+/// (info.mean_horizon is then the mean expansion depth); train_real is not called.
 UpdateInfo dyna_update(int64_t env_step, const DynaParts& parts,
                        const std::function<void(const TransitionBatch&)>& train_real,
-                       const std::function<void(const TransitionBatch&)>& train_simulated);
+                       const std::function<void(const TransitionBatch&)>& train_simulated,
+                       const TargetHook& targets = TargetHook());
 
 /// The rollout an agent uses: `given` when set (a user's ready-made Rollout), else one built
 /// from `options`.

@@ -54,6 +54,13 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
   models_.terminal = std::move(terminal);
   models_.policy = [this](const torch::Tensor& s) { return policy(s); };
   models_.value_samples = [this](const torch::Tensor& s, int64_t k) { return value_samples(s, k); };
+  // STEVE's candidates bootstrap from what critic_targets bootstraps from: the target networks.
+  models_.paired_value_samples = [this](const torch::Tensor& p) {
+    torch::NoGradGuard no_grad;
+    const torch::Tensor x = torch::cat({p, scale(actor_target_->forward(p))}, -1);
+    return critic_target_->forward_masked(x, critic_target_->sample_masks(p.size(0), rngs_.dropout)).squeeze(-1);
+  };
+  models_.value_mean = [this](const torch::Tensor& s) { return critic(s, policy(s)); };
 }
 
 torch::Tensor DdpgAgent::scale(const torch::Tensor& raw) const {
@@ -80,7 +87,10 @@ torch::Tensor DdpgAgent::critic_targets(const torch::Tensor& rewards, const torc
 
 double DdpgAgent::train_step(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
                              const torch::Tensor& next_states, const torch::Tensor& terminal) {
-  const torch::Tensor y = critic_targets(rewards, next_states, terminal);
+  return train_step_on(states, actions, critic_targets(rewards, next_states, terminal));
+}
+
+double DdpgAgent::train_step_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
   const torch::Tensor q = critic_->forward_sampled(torch::cat({states, actions}, -1), rngs_.dropout).squeeze(-1);
   const double critic_loss = optimize(*opt_critic_, torch::mse_loss(q, y));
   // The actor follows the critic's deterministic mean; the critic's gradients from this loss
@@ -123,7 +133,10 @@ UpdateInfo DdpgAgent::update() {
   return dyna_update(env_steps_,
                      DynaParts{*model_, *rollout_, replay_, models_, rngs_, config_.batch, config_.rollout_samples,
                                config_.learning_starts},
-                     train, train);
+                     train, train,
+                     TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
+                                  train_step_on(t.states, t.actions, y);
+                                }});
 }
 
 }  // namespace ar

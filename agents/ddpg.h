@@ -79,6 +79,8 @@ class DdpgAgent final : public Agent {
   /// then a soft update of both targets. Returns the critic loss.
   double train_step(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
                     const torch::Tensor& next_states, const torch::Tensor& terminal);
+  /// The same step with given critic targets y [N] (STEVE's).
+  double train_step_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
   /// K MC-dropout samples of Q(s, actor(s)): states [B, D] -> [K, B].
   torch::Tensor value_samples(const torch::Tensor& states, int64_t k);
 

@@ -18,6 +18,7 @@ void DynaQConfig::validate() const {
   c.unit("gamma", gamma).unit("eps_start", eps_start).unit("eps_end", eps_end).decay("eps_decay", eps_decay);
   c.at_least("capacity", capacity, batch, "batch").positive("learning_starts", learning_starts);
   c.positive("target_update_every", target_update_every);
+  value_source_spec(q_uncertainty);
   model.validate();
   rollout.validate();
 }
@@ -35,19 +36,40 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
   const int64_t n = n_actions_;
   model_ = std::make_unique<ModelLearner>(
       config_.model, state_dim_, n, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init);
+  q_spec_ = value_source_spec(config_.q_uncertainty);
   const MlpOptions qo = MlpOptions(state_dim_, n_actions_)
                             .hidden(config_.q_hidden)
                             .hidden_layers(config_.q_hidden_layers)
-                            .dropout(config_.q_dropout);
-  q_ = Mlp(qo, rngs_.model_init);
-  q_target_ = Mlp(qo, rngs_.model_init);
-  hard_update(*q_target_, *q_);
-  opt_q_ = make_adam(*q_, config_.q_lr);
+                            .dropout(q_spec_.dropout >= 0 ? q_spec_.dropout : config_.q_dropout);
+  for (int64_t j = 0; j < q_spec_.members; ++j) {
+    qs_.emplace_back(qo, rngs_.model_init);
+    q_targets_.emplace_back(qo, rngs_.model_init);
+    hard_update(*q_targets_.back(), *qs_.back());
+    opts_.push_back(make_adam(*qs_.back(), config_.q_lr));
+  }
 
   models_ = model_->rollout_callbacks();
   models_.terminal = std::move(terminal);
   models_.policy = [this](const torch::Tensor& s) { return q_values(s).argmax(1); };
   models_.value_samples = [this](const torch::Tensor& s, int64_t k) { return value_samples(s, k); };
+  // STEVE's candidates bootstrap from what q_targets bootstraps from: the target network.
+  models_.paired_value_samples = [this](const torch::Tensor& p) {
+    torch::NoGradGuard no_grad;
+    const auto e = static_cast<int64_t>(q_targets_.size());
+    const int64_t k = p.size(0);
+    if (e == 1) return std::get<0>(q_targets_[0]->forward_masked(p, q_targets_[0]->sample_masks(k, rngs_.dropout)).max(2));
+    torch::Tensor out = torch::empty({k, p.size(1)});
+    for (int64_t j = 0; j < std::min(e, k); ++j) {
+      const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+      const Mlp& net = q_targets_[static_cast<size_t>(j)];
+      const torch::Tensor x = p.index_select(0, idx);
+      const torch::Tensor q = net->options().dropout() > 0 ? net->forward_masked(x, net->sample_masks(idx.size(0), rngs_.dropout))
+                                                            : net->forward(x);
+      out.index_copy_(0, idx, std::get<0>(q.max(2)));
+    }
+    return out;
+  };
+  models_.value_mean = [this](const torch::Tensor& s) { return std::get<0>(q_values(s).max(1)); };
 }
 
 void DynaQAgent::begin_episode(int64_t episode) {
@@ -56,12 +78,26 @@ void DynaQAgent::begin_episode(int64_t episode) {
 
 torch::Tensor DynaQAgent::q_values(const torch::Tensor& states) const {
   torch::NoGradGuard no_grad;
-  return q_->forward(states);
+  if (qs_.size() == 1) return qs_[0]->forward(states);
+  torch::Tensor sum = qs_[0]->forward(states);
+  for (size_t j = 1; j < qs_.size(); ++j) sum = sum + qs_[j]->forward(states);
+  return sum / static_cast<double>(qs_.size());
 }
 
 torch::Tensor DynaQAgent::value_samples(const torch::Tensor& states, int64_t k) {
   torch::NoGradGuard no_grad;
-  return std::get<0>(q_->forward_weight_samples(states, q_->sample_masks(k, rngs_.dropout)).max(2));
+  const auto e = static_cast<int64_t>(qs_.size());
+  if (e == 1) return std::get<0>(qs_[0]->forward_weight_samples(states, qs_[0]->sample_masks(k, rngs_.dropout)).max(2));
+  torch::Tensor out = torch::empty({k, states.size(0)});
+  for (int64_t j = 0; j < std::min(e, k); ++j) {
+    const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+    const Mlp& net = qs_[static_cast<size_t>(j)];
+    const torch::Tensor v = net->options().dropout() > 0
+                                ? std::get<0>(net->forward_weight_samples(states, net->sample_masks(idx.size(0), rngs_.dropout)).max(2))
+                                : std::get<0>(net->forward(states).max(1)).unsqueeze(0).expand({idx.size(0), states.size(0)});
+    out.index_copy_(0, idx, v);
+  }
+  return out;
 }
 
 Action DynaQAgent::act(const Eigen::VectorXf& observation) {
@@ -74,27 +110,52 @@ void DynaQAgent::observe(const Transition& t) {
 }
 
 torch::Tensor DynaQAgent::q_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
-                                    const torch::Tensor& terminal) const {
+                                    const torch::Tensor& terminal, size_t member) const {
   torch::NoGradGuard no_grad;
-  const torch::Tensor next = std::get<0>(q_target_->forward(next_states).max(1));
+  const torch::Tensor next = std::get<0>(q_targets_.at(member)->forward(next_states).max(1));
   return rewards + config_.gamma * terminal.logical_not().to(torch::kFloat32) * next;
+}
+
+torch::Tensor DynaQAgent::member_rows(int64_t n) {
+  if (qs_.size() == 1 || !q_spec_.bootstrap) return {};
+  return torch::randint(n, {n}, rngs_.dropout, torch::kLong);
+}
+
+double DynaQAgent::train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
+  const torch::Tensor rows = member_rows(states.size(0));
+  const torch::Tensor s = rows.defined() ? states.index_select(0, rows) : states;
+  const torch::Tensor a = rows.defined() ? actions.index_select(0, rows) : actions;
+  const torch::Tensor t = rows.defined() ? y.index_select(0, rows) : y;
+  const torch::Tensor q_sa = qs_[j]->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
+  return optimize(*opts_[j], torch::mse_loss(q_sa, t));
 }
 
 double DynaQAgent::train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
                            const torch::Tensor& next_states, const torch::Tensor& terminal) {
-  const torch::Tensor y = q_targets(rewards, next_states, terminal);
-  const torch::Tensor q_sa = q_->forward_sampled(states, rngs_.dropout).gather(1, actions.unsqueeze(1)).squeeze(1);
-  return optimize(*opt_q_, torch::mse_loss(q_sa, y));
+  double loss = 0.0;
+  for (size_t j = 0; j < qs_.size(); ++j) loss += train_member(j, states, actions, q_targets(rewards, next_states, terminal, j));
+  return loss / static_cast<double>(qs_.size());
+}
+
+double DynaQAgent::train_q_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
+  double loss = 0.0;
+  for (size_t j = 0; j < qs_.size(); ++j) loss += train_member(j, states, actions, y);
+  return loss / static_cast<double>(qs_.size());
 }
 
 UpdateInfo DynaQAgent::update() {
   ++env_steps_;
-  if (env_steps_ % config_.target_update_every == 0) hard_update(*q_target_, *q_);
+  if (env_steps_ % config_.target_update_every == 0) {
+    for (size_t j = 0; j < qs_.size(); ++j) hard_update(*q_targets_[j], *qs_[j]);
+  }
   const auto train = [this](const TransitionBatch& t) { train_q(t.states, t.actions, t.rewards, t.next_states, t.terminated); };
   return dyna_update(env_steps_,
                      DynaParts{*model_, *rollout_, replay_, models_, rngs_, config_.batch, config_.rollout_samples,
                                config_.learning_starts},
-                     train, train);
+                     train, train,
+                     TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
+                                  train_q_on(t.states, t.actions, y);
+                                }});
 }
 
 }  // namespace ar

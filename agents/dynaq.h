@@ -46,6 +46,11 @@ struct DynaQConfig {
   int64_t learning_starts = 32;
   /// Env steps between hard copies of Q into the target network. Default: 200.
   int64_t target_update_every = 200;
+  /// Q's uncertainty source: "dropout" (one MC-dropout Q, default) or "ensemble:e=5" (E Q
+  /// networks, each with its own target network; member j trains on its own with-replacement
+  /// resample of each minibatch toward its own target, as in bootstrapped DQN; the policy is
+  /// greedy on the members' mean).
+  std::string q_uncertainty = "dropout";
   /// Strategy and K (particles, MC samples).
   RolloutOptions rollout;
   /// Throws std::invalid_argument naming the field and its value.
@@ -67,21 +72,30 @@ class DynaQAgent final : public Agent {
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
 
-  /// Q(s, .) of the online network without dropout: states [B, D] -> [B, n_actions].
+  /// Q(s, .) of the online network without dropout (the members' mean for an ensemble):
+  /// states [B, D] -> [B, n_actions].
   torch::Tensor q_values(const torch::Tensor& states) const;
-  /// Targets r + gamma * (1 - terminal) * max_a Q_target(s', a): rewards [N], next states
-  /// [N, D], terminal [N] bool -> [N]. The target network runs without dropout.
+  /// Targets r + gamma * (1 - terminal) * max_a Q_target(s', a) of member `member`'s target
+  /// network: rewards [N], next states [N, D], terminal [N] bool -> [N]. The target network runs
+  /// without dropout.
   torch::Tensor q_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
-                          const torch::Tensor& terminal) const;
-  /// One Adam step of Q(s, a) toward q_targets. actions [N] int64. Returns the loss.
+                          const torch::Tensor& terminal, size_t member = 0) const;
+  /// One Adam step of every member's Q(s, a) toward its q_targets. actions [N] int64. Returns
+  /// the mean loss.
   double train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
                  const torch::Tensor& next_states, const torch::Tensor& terminal);
-  /// K MC-dropout samples of max_a Q(s, a): states [B, D] -> [K, B] (the rollout's value uncertainty).
+  /// The same toward given targets y [N] (STEVE's), shared by the members.
+  double train_q_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
+  /// K samples of max_a Q(s, a): states [B, D] -> [K, B] (the rollout's value uncertainty):
+  /// MC-dropout mask k, or member k mod E.
   torch::Tensor value_samples(const torch::Tensor& states, int64_t k);
+  /// Q's members (one under MC dropout).
+  int64_t members() const { return static_cast<int64_t>(qs_.size()); }
 
   double epsilon() const { return epsilon_; }
-  const Mlp& q() const { return q_; }
-  const Mlp& q_target() const { return q_target_; }
+  /// Member `member`'s online and target Q networks (member 0: the only one under MC dropout).
+  const Mlp& q(size_t member = 0) const { return qs_.at(member); }
+  const Mlp& q_target(size_t member = 0) const { return q_targets_.at(member); }
   const Rollout& rollout() const { return *rollout_; }
   Rollout& rollout() { return *rollout_; }
   const RolloutModels& rollout_models() const { return models_; }
@@ -91,8 +105,14 @@ class DynaQAgent final : public Agent {
   int64_t state_dim_, n_actions_;
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;
-  Mlp q_{nullptr}, q_target_{nullptr};
-  std::unique_ptr<Adam> opt_q_;
+  // Member j's one step on rows `rows` (undefined: all) toward targets y [N].
+  double train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
+  // A with-replacement resample of N rows for an ensemble member, undefined when none applies.
+  torch::Tensor member_rows(int64_t n);
+
+  ValueSourceSpec q_spec_;
+  std::vector<Mlp> qs_, q_targets_;
+  std::vector<std::unique_ptr<Adam>> opts_;
   ReplayBuffer replay_;
   std::unique_ptr<Rollout> rollout_;
   RolloutModels models_;

@@ -33,6 +33,7 @@ AgentRegistry& agent_registry() {
               v.terminal_aware_q = p.integer("terminal_aware_q", 0, 1) == 1;
               v.model_hidden = c.model_hidden;
               v.uncertainty = c.uncertainty;
+              v.value_uncertainty = c.value_uncertainty;
               v.rollout = c.rollout;
               return std::make_unique<VLearningAgent>(v, c.observation, c.actions, c.terminal, c.rngs);
             }});
@@ -62,6 +63,7 @@ AgentRegistry& agent_registry() {
               d.target_update_every = p.integer("target_update_every", 1, kBigInt);
               d.model.hidden = c.model_hidden;
               d.model.uncertainty = c.uncertainty;
+              d.q_uncertainty = c.value_uncertainty;
               d.rollout = c.rollout;
               return std::make_unique<DynaQAgent>(d, c.observation, c.actions, c.terminal, c.rngs);
             }});
@@ -89,6 +91,10 @@ AgentRegistry& agent_registry() {
               d.rollout_samples = p.integer("rollout_samples", 1, 1 << 20);
               d.model.hidden = c.model_hidden;
               d.model.uncertainty = c.uncertainty;
+              if (value_source_spec(c.value_uncertainty).members != 1) {
+                throw std::invalid_argument("value uncertainty '" + c.value_uncertainty +
+                                            "' is invalid for agent ddpg; expected dropout (no critic ensemble yet)");
+              }
               d.rollout = c.rollout;
               return std::make_unique<DdpgAgent>(d, c.observation, c.actions, c.terminal, c.rngs);
             }});

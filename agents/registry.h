@@ -30,6 +30,8 @@ struct AgentContext {
   std::string uncertainty = "dropout";
   /// Hidden width of f and r (ModelLearnerConfig's default, the paper's CartPole models: 8).
   int64_t model_hidden = ModelLearnerConfig{}.hidden;
+  /// V's or Q's uncertainty source label ("dropout", "ensemble:e=5"); DDPG takes dropout only.
+  std::string value_uncertainty = "dropout";
 };
 
 using AgentRegistry = Registry<Agent, const AgentContext&>;

@@ -18,6 +18,8 @@ void VLearningConfig::validate() const {
   c.positive("rollout_samples", rollout_samples).unit("gamma", gamma).unit("eps_start", eps_start);
   c.unit("eps_end", eps_end).decay("eps_decay", eps_decay).at_least("capacity", capacity, batch, "batch");
   c.positive("learning_starts", learning_starts).non_negative("refit_dynamics_every", refit_dynamics_every);
+  canonical_uncertainty(uncertainty);
+  canonical_value_uncertainty(value_uncertainty);
   rollout.validate();
 }
 
@@ -45,14 +47,17 @@ VLearningAgent::VLearningAgent(VLearningConfig config, const ObservationSpace& o
   const int64_t n = n_actions_;
   model_ = std::make_unique<ModelLearner>(
       mc, state_dim_, n_actions_, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init);
-  v_ = ValueModel(ValueModelOptions(state_dim_).hidden(c.value_hidden).hidden_layers(c.hidden_layers).dropout(c.dropout).lr(c.lr),
-                  rngs_.model_init);
-  opt_v_ = make_adam(*v_, c.lr);
+  value_ = make_value_uncertainty(
+      c.value_uncertainty,
+      ValueModelOptions(state_dim_).hidden(c.value_hidden).hidden_layers(c.hidden_layers).dropout(c.dropout).lr(c.lr),
+      rngs_.model_init);
 
   models_ = model_->rollout_callbacks();
   models_.terminal = terminal_;
   models_.policy = [this](const torch::Tensor& s) { return greedy(s); };
-  models_.value_samples = [this](const torch::Tensor& s, int64_t k) { return v_->samples(s, k, rngs_.dropout); };
+  models_.value_samples = [this](const torch::Tensor& s, int64_t k) { return value_->samples(s, k, rngs_.dropout); };
+  models_.paired_value_samples = [this](const torch::Tensor& p) { return value_->paired_samples(p, rngs_.dropout); };
+  models_.value_mean = [this](const torch::Tensor& s) { return value_->predict(s); };
 }
 
 void VLearningAgent::begin_episode(int64_t episode) {
@@ -72,7 +77,7 @@ torch::Tensor VLearningAgent::q_values(const torch::Tensor& states) {
   const torch::Tensor a = torch::eye(n).repeat({b, 1});  // one-hot rows 0..n-1, B times
   const torch::Tensor s_next = model_->dynamics().predict_mc(s, a, k, rngs_.dropout).mean;
   const torch::Tensor r = model_->reward()->predict(s, a, s_next);
-  torch::Tensor v = v_->samples(s_next, k, rngs_.dropout).mean(0);
+  torch::Tensor v = value_->samples(s_next, k, rngs_.dropout).mean(0);
   if (config_.terminal_aware_q) v = v * terminal_(s_next).logical_not().to(torch::kFloat32);
   return (r + config_.gamma * v).view({b, n});
 }
@@ -91,14 +96,17 @@ void VLearningAgent::observe(const Transition& t) {
 torch::Tensor VLearningAgent::value_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
                                             const torch::Tensor& terminal) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor ev = v_->samples(next_states, rollout_->options().particles_, rngs_.dropout).mean(0);
+  const torch::Tensor ev = value_->samples(next_states, rollout_->options().particles_, rngs_.dropout).mean(0);
   return rewards + config_.gamma * terminal.logical_not().to(torch::kFloat32) * ev;
 }
 
 double VLearningAgent::train_value(const torch::Tensor& states, const torch::Tensor& rewards,
                                    const torch::Tensor& next_states, const torch::Tensor& terminal) {
-  const torch::Tensor y = value_targets(rewards, next_states, terminal);
-  return optimize(*opt_v_, [&] { return v_->loss_backward(states, y, rngs_.dropout); });
+  return train_value_on(states, value_targets(rewards, next_states, terminal));
+}
+
+double VLearningAgent::train_value_on(const torch::Tensor& states, const torch::Tensor& targets) {
+  return value_->train(states, targets, rngs_.dropout);
 }
 
 UpdateInfo VLearningAgent::update() {
@@ -108,7 +116,10 @@ UpdateInfo VLearningAgent::update() {
   return dyna_update(env_steps_,
                      DynaParts{*model_, *rollout_, replay_, models_, rngs_, config_.batch, config_.rollout_samples,
                                config_.learning_starts},
-                     train, train);
+                     train, train,
+                     TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
+                                  train_value_on(t.states, y);
+                                }});
 }
 
 }  // namespace ar

@@ -68,6 +68,9 @@ struct VLearningConfig {
   /// f's uncertainty source (framework/particles.h): "dropout" (default, the paper) or
   /// "ensemble:e=5" (bootstrap ensemble).
   std::string uncertainty = "dropout";
+  /// V's uncertainty source (framework/particles.h): "dropout" (default, the paper) or
+  /// "ensemble:e=5" (E value networks).
+  std::string value_uncertainty = "dropout";
 
   /// Strategy, K (particles and MC samples of every expectation), normalizer M and sample size.
   RolloutOptions rollout;
@@ -112,21 +115,24 @@ class VLearningAgent final : public Agent {
   /// f behind its uncertainty source.
   const ParticleDynamics& dynamics() const { return model_->dynamics(); }
   const RewardModel& reward_model() const { return model_->reward(); }
-  const ValueModel& value() const { return v_; }
+  /// V's first network (the only one under MC dropout).
+  ValueModel value() const { return value_->networks().front(); }
+  /// V behind its uncertainty source.
+  const ValueUncertainty& value_source() const { return *value_; }
   /// The callbacks the rollout uses (greedy policy, V's MC samples, the models).
   const RolloutModels& rollout_models() const { return models_; }
 
  private:
   double train_value(const torch::Tensor& states, const torch::Tensor& rewards, const torch::Tensor& next_states,
                      const torch::Tensor& terminal);
+  double train_value_on(const torch::Tensor& states, const torch::Tensor& targets);
 
   VLearningConfig config_;
   int64_t state_dim_, n_actions_;
   TerminationFn terminal_;
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;  // f and r
-  ValueModel v_{nullptr};
-  std::unique_ptr<Adam> opt_v_;
+  std::unique_ptr<ValueUncertainty> value_;
   ReplayBuffer replay_;
   std::unique_ptr<Rollout> rollout_;
   RolloutModels models_;

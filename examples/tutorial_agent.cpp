@@ -48,6 +48,8 @@ class TutorialAgent final : public ar::Agent {
       const torch::Tensor x = s.unsqueeze(0).expand({k, s.size(0), s.size(1)});
       return std::get<0>(q_->forward_masked(x, q_->sample_masks(k, rngs_.dropout)).max(2));
     };
+    // This agent gives dyna_update no TargetHook, so target-expanding rules (steve) are refused.
+    ar::check_target_hook(rollout_, /*agent_has_hook=*/false, "tutorial");
   }
   TutorialAgent(const TutorialAgent&) = delete;  // the callbacks point at this object
 

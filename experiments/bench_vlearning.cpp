@@ -96,7 +96,8 @@ int main(int argc, char** argv) {
        << ", \"rollout_samples\": " << c.rollout_samples << ", \"model_hidden\": " << c.model_hidden
        << ", \"value_hidden\": " << c.value_hidden << ", \"dropout\": " << c.dropout << ", \"gamma\": " << c.gamma
        << ", \"refit_dynamics_every\": " << c.refit_dynamics_every << ", \"uncertainty\": \""
-       << ar::canonical_uncertainty(c.uncertainty) << "\"}";
+       << ar::canonical_uncertainty(c.uncertainty) << "\", \"value_uncertainty\": \""
+       << ar::canonical_value_uncertainty(c.value_uncertainty) << "\"}";
     std::printf("%s\n", js.str().c_str());
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());

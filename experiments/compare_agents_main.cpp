@@ -29,7 +29,8 @@ namespace ar {
 int compare_agents_main(int argc, char** argv) {
   CLI::App app{"Compares rollout strategies for any registered agent (vlearning, dynaq, ddpg, or your own)."};
   std::string agent_label = "dynaq", env_id, strategies_text = "none,fixed1,fixed3,adaptive,adaptive-unnorm";
-  std::string out, log_level = "info", plot_script = AR_RETURNS_PLOT_SCRIPT, uncertainty = "dropout";
+  std::string out, log_level = "info", plot_script = AR_RETURNS_PLOT_SCRIPT, uncertainty = "dropout",
+              value_uncertainty = "dropout";
   int64_t seeds = 2, first_seed = 0, episodes = 0, jobs = 2, particles = 10, max_horizon = 20;
   const int64_t default_hidden = ModelLearnerConfig{}.hidden;
   int64_t model_hidden = default_hidden;
@@ -38,6 +39,9 @@ int compare_agents_main(int argc, char** argv) {
   app.add_option("--agent", agent_label, agents_help)->capture_default_str();
   app.add_option("--env", env_id, "default: CartPole-v1 for discrete-action agents, Pendulum-v1 for ddpg");
   app.add_option("--strategies", strategies_text, strategies_help())->capture_default_str();
+  app.add_option("--value-uncertainty", value_uncertainty,
+                 "V's or Q's uncertainty source: dropout or ensemble[:e=5][:boot=1] (vlearning, dynaq)")
+      ->capture_default_str();
   app.add_option("--uncertainty", uncertainty, "f's uncertainty source: dropout or ensemble[:e=5][:ts=inf|1]")
       ->capture_default_str();
   app.add_option("--seeds", seeds, "seeds per strategy")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{1000000}));
@@ -80,6 +84,7 @@ int compare_agents_main(int argc, char** argv) {
       throw std::invalid_argument("--plot-script '" + plot_script + "' does not exist; pass it or --no-plots");
     }
     const std::string uncertainty_label = canonical_uncertainty(uncertainty);
+    const std::string value_label = canonical_value_uncertainty(value_uncertainty);
     const std::vector<std::string> strategies = parse_strategy_list(strategies_text);
     const auto rollout_for = [&](const std::string& s) {
       RolloutOptions r = RolloutOptions().strategy(s).particles(particles).max_horizon(max_horizon);
@@ -88,7 +93,7 @@ int compare_agents_main(int argc, char** argv) {
     };
     const auto make_agent = [&](const std::string& strategy, const Env& e, const RunRngs& rngs) {
       AgentContext c{e.observation_space(), e.action_space(), termination_fn(env), rngs, rollout_for(strategy),
-                     uncertainty_label, model_hidden};
+                     uncertainty_label, model_hidden, value_label};
       return agent_registry().make(agent, c);
     };
     // Every agent, strategy and value is checked before anything is written: build each once.
@@ -103,10 +108,11 @@ int compare_agents_main(int argc, char** argv) {
            << "\nparticles " << particles << "\nmax_horizon " << max_horizon << "\n";
     if (model_hidden != default_hidden) config << "model_hidden " << model_hidden << "\n";
     if (uncertainty_label != "dropout") config << "uncertainty " << uncertainty_label << "\n";
+    if (value_label != "dropout") config << "value_uncertainty " << value_label << "\n";
     claim_output_folder(out, config.str());
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) +
-                              ", uncertainty " + uncertainty_label + ".";
+                              ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label + ".";
     spdlog::info("{} on {}; {}", agent, env, scale);
 
     std::vector<RunSpec> specs;

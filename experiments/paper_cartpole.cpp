@@ -93,6 +93,9 @@ int main(int argc, char** argv) {
            << c.terminal_aware_q << "\nresample " << c.rollout.resample_ << "\n";
     // Written only where they differ from the defaults, so folders made before these existed resume.
     if (ar::canonical_uncertainty(c.uncertainty) != "dropout") config << "uncertainty " << ar::canonical_uncertainty(c.uncertainty) << "\n";
+    if (ar::canonical_value_uncertainty(c.value_uncertainty) != "dropout") {
+      config << "value_uncertainty " << ar::canonical_value_uncertainty(c.value_uncertainty) << "\n";
+    }
     if (rf.normalize_decay != ar::RolloutOptions().normalize_decay_) config << "normalize_decay " << rf.normalize_decay << "\n";
     ar::claim_output_folder(out, config.str());
     spdlog::info("{}", scale);

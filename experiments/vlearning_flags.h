@@ -46,8 +46,9 @@ inline void add_list_rules_flag(CLI::App& app) {
   app.add_flag_callback(
       "--list-rules",
       [] {
-        std::printf("%sUncertainty sources (--uncertainty):\n%s", describe_rules().c_str(),
-                    particle_dynamics_registry().describe().c_str());
+        std::printf("%sUncertainty sources (--uncertainty):\n%sValue uncertainty sources (--value-uncertainty):\n%s",
+                    describe_rules().c_str(), particle_dynamics_registry().describe().c_str(),
+                    value_uncertainty_registry().describe().c_str());
         throw CLI::Success();
       },
       "print the registered rollout strategies, normalizers and uncertainty sources, then exit");
@@ -69,6 +70,8 @@ inline void add_vlearning_flags(CLI::App& app, VLearningConfig& c, RolloutFlags&
   app.add_option("--normalize-samples", r.normalize_samples, "replay states for the value normalizer")->capture_default_str();
   app.add_option("--normalize-decay", r.normalize_decay, "decay of the running normalizer (norm=running)")->capture_default_str();
   app.add_option("--uncertainty", c.uncertainty, "f's uncertainty source: dropout or ensemble[:e=5][:ts=inf|1]")
+      ->capture_default_str();
+  app.add_option("--value-uncertainty", c.value_uncertainty, "V's uncertainty source: dropout or ensemble[:e=5][:boot=1]")
       ->capture_default_str();
   app.add_option("--batch", c.batch, "N real transitions per step")->capture_default_str();
   app.add_option("--rollout-samples", c.rollout_samples, "N_rollout simulated transitions per step")->capture_default_str();

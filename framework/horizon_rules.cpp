@@ -260,6 +260,18 @@ void RunningNormalization::on_env_step(int64_t, const ReplayBuffer& replay,
   value_var_ = seen_ == 2 ? decay_ * a * dv * dv : decay_ * (value_var_ + a * dv * dv);
 }
 
+SteveRule::SteveRule(int64_t h) : h_(h) {
+  if (h < 1) fail("steve", "h", h, ">= 1");
+}
+
+torch::Tensor SteveRule::should_stop(const RolloutStepStats& stats, const VarianceNormalizer&, at::Generator&) {
+  return no_stop(stats);
+}
+
+torch::Tensor SteveRule::keep_transitions(const RolloutStepStats& stats, const VarianceNormalizer&) {
+  return no_stop(stats);  // nothing stored: the rollout only feeds the targets
+}
+
 // ---------------------------------------------------------------------------------------------
 
 int64_t rule_cap(const Params& p, const RuleContext& context) {
@@ -267,7 +279,7 @@ int64_t rule_cap(const Params& p, const RuleContext& context) {
 }
 
 std::vector<ParamSpec> add_rule_keys(std::vector<ParamSpec> keys, const std::string& default_norm) {
-  keys.push_back({"norm", default_norm, "variance normalizer: none, replay or running"});
+  keys.push_back({"norm", default_norm, "variance normalizer: none, replay, replay-rownoise, running or value-space"});
   return keys;
 }
 
@@ -284,6 +296,18 @@ NormalizerRegistry& normalizer_registry() {
             {},
             [](const Params&, const RolloutOptions& o) -> std::unique_ptr<VarianceNormalizer> {
               return std::make_unique<ReplayNormalization>(o.normalize_every_, o.normalize_samples_);
+            }});
+    r->add({"replay-rownoise",
+            "replay, with E[V(s)] of each sampled state from its own K dropout masks (the PyTorch peer's divisor)",
+            {},
+            [](const Params&, const RolloutOptions& o) -> std::unique_ptr<VarianceNormalizer> {
+              return std::make_unique<ReplayNormalization>(o.normalize_every_, o.normalize_samples_, true);
+            }});
+    r->add({"value-space",
+            "the model's uncertainty in return units: Var over particles of V's mean, against V's own variance",
+            {},
+            [](const Params&, const RolloutOptions&) -> std::unique_ptr<VarianceNormalizer> {
+              return std::make_unique<ValueSpaceNormalization>();
             }});
     r->add({"running",
             "exponential moving variance (decay normalize_decay) of the states met and of E[V] at them",
@@ -362,6 +386,9 @@ HorizonRuleRegistry& horizon_rule_registry() {
               const int64_t cap = rule_cap(p, c);
               return std::make_unique<UncertaintyBudget>(p.real("budget", 1e-12, 1e12), cap, p.choice("score", kScores));
             }});
+    r->add({"steve", "STEVE: h-step expansion, target = inverse-variance-weighted mix of the 0..h-step targets",
+            add_rule_keys({{"h", "3", "expansion horizon (>= 1; STEVE's experiments used 3)"}}),
+            [](const Params& p, const RuleContext&) -> Ptr { return std::make_unique<SteveRule>(p.integer("h", 1, 1000000)); }});
     return r;
   }();
   return *registry;

@@ -5,9 +5,10 @@
 ///
 ///   none, fixed:h=H (alias fixedH), adaptive:c=..:cap=.. (alias adaptive-unnorm = adaptive:norm=none),
 ///   random-stop:p=..|mean=..:cap=.., mbpo:x0=..:x1=..:h0=..:h1=.., macura:xi=..:zeta=..:cap=..,
-///   m2ac:h=..:alpha=.., infoprop:budget=..:cap=..
+///   m2ac:h=..:alpha=.., infoprop:budget=..:cap=.., steve:h=..
 ///
-/// Every rule label also takes `norm=<normalizer>` (none, replay, running) and, where the rule
+/// Every rule label also takes `norm=<normalizer>` (none, replay, replay-rownoise, running,
+/// value-space) and, where the rule
 /// scores uncertainty, `score=max|sum` over the normalized per-dimension model variance.
 
 #include "framework/labels.h"
@@ -32,7 +33,7 @@ using NormalizerRegistry = Registry<VarianceNormalizer, const RolloutOptions&>;
 /// factory})` from its own translation unit (see docs/rollout-rules.md); `add_rule_keys`
 /// appends the keys every rule takes (norm).
 HorizonRuleRegistry& horizon_rule_registry();
-/// Normalizers by name ("none", "replay", "running").
+/// Normalizers by name ("none", "replay", "replay-rownoise", "running", "value-space").
 NormalizerRegistry& normalizer_registry();
 /// `keys` plus the keys the Rollout reads from every rule label (`norm`).
 std::vector<ParamSpec> add_rule_keys(std::vector<ParamSpec> keys, const std::string& default_norm = "replay");
@@ -189,6 +190,23 @@ class UncertaintyBudget final : public HorizonRule {
   int64_t cap_;
   std::string score_;
   std::vector<double> spent_;  // per start row
+};
+
+/// STEVE (Buckman et al. 2018): no early stop and no simulated transitions; every row rolls h
+/// steps (fewer at a predicted terminal) and the agent trains on the real batch with the
+/// inverse-variance-weighted mix of the 0..h-step targets (expanded_targets in
+/// framework/rollout.h). Needs an agent with a target hook (V-learning, Dyna-Q).
+class SteveRule final : public HorizonRule {
+ public:
+  explicit SteveRule(int64_t h);
+  std::string name() const override { return "steve"; }
+  int64_t max_horizon() const override { return h_; }
+  bool expands_targets() const override { return true; }
+  torch::Tensor should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm, at::Generator& gen) override;
+  torch::Tensor keep_transitions(const RolloutStepStats& stats, const VarianceNormalizer& norm) override;
+
+ private:
+  int64_t h_;
 };
 
 /// Exponential moving statistics of the states and values the agent meets: after each env

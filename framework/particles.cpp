@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 namespace ar {
@@ -214,6 +215,151 @@ ParticleDynamicsRegistry& particle_dynamics_registry() {
     return r;
   }();
   return *registry;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+DropoutValue::DropoutValue(const ValueModelOptions& options, at::Generator& init_gen)
+    : v_(ValueModel(options, init_gen)), opt_(make_adam(*v_, options.lr())) {}
+
+torch::Tensor DropoutValue::samples(const torch::Tensor& s, int64_t k, at::Generator& gen) const {
+  return v_->samples(s, k, gen);
+}
+torch::Tensor DropoutValue::paired_samples(const torch::Tensor& s, at::Generator& gen) const {
+  return v_->paired_samples(s, gen);
+}
+torch::Tensor DropoutValue::predict(const torch::Tensor& s) const { return v_->predict(s); }
+double DropoutValue::train(const torch::Tensor& s, const torch::Tensor& y, at::Generator& gen) {
+  return optimize(*opt_, [&] { return v_->loss_backward(s, y, gen); });
+}
+
+EnsembleValue::EnsembleValue(const ValueModelOptions& options, int64_t members, bool bootstrap, at::Generator& init_gen)
+    : bootstrap_(bootstrap) {
+  if (members < 2) {
+    throw std::invalid_argument("EnsembleValue: members = " + std::to_string(members) + " is invalid; expected >= 2");
+  }
+  for (int64_t j = 0; j < members; ++j) {
+    members_.emplace_back(options, init_gen);
+    opts_.push_back(make_adam(*members_.back(), options.lr()));
+  }
+}
+
+std::string EnsembleValue::label() const {
+  std::string l = "ensemble:e=" + std::to_string(members_.size());
+  if (!bootstrap_) l += ":boot=0";
+  if (members_.front()->options().dropout() > 0) {
+    std::ostringstream os;
+    os << members_.front()->options().dropout();
+    l += ":dropout=" + os.str();
+  }
+  return l;
+}
+
+namespace {
+// Sample indices k = j, j + E, j + 2E, ... of member j among K.
+std::vector<int64_t> member_slots(int64_t member, int64_t members, int64_t k) {
+  std::vector<int64_t> slots;
+  for (int64_t i = member; i < k; i += members) slots.push_back(i);
+  return slots;
+}
+}  // namespace
+
+torch::Tensor EnsembleValue::samples(const torch::Tensor& s, int64_t k, at::Generator& gen) const {
+  if (k < 1) throw std::invalid_argument("EnsembleValue::samples: k = " + std::to_string(k) + " is invalid; expected >= 1");
+  const auto e = static_cast<int64_t>(members_.size());
+  torch::Tensor out = torch::empty({k, s.size(0)});
+  for (int64_t j = 0; j < std::min(e, k); ++j) {
+    std::vector<int64_t> slots = member_slots(j, e, k);
+    const auto c = static_cast<int64_t>(slots.size());
+    const ValueModel& m = members_[static_cast<size_t>(j)];
+    const torch::Tensor v = m->options().dropout() > 0 ? m->samples(s, c, gen) : m->predict(s).unsqueeze(0).expand({c, s.size(0)});
+    out.index_copy_(0, torch::from_blob(slots.data(), {c}, torch::kLong).clone(), v);
+  }
+  return out;
+}
+
+torch::Tensor EnsembleValue::paired_samples(const torch::Tensor& s, at::Generator& gen) const {
+  const auto e = static_cast<int64_t>(members_.size());
+  const int64_t k = s.size(0);
+  torch::Tensor out = torch::empty({k, s.size(1)});
+  for (int64_t j = 0; j < std::min(e, k); ++j) {
+    std::vector<int64_t> slots = member_slots(j, e, k);
+    const torch::Tensor idx = torch::from_blob(slots.data(), {static_cast<int64_t>(slots.size())}, torch::kLong).clone();
+    const ValueModel& m = members_[static_cast<size_t>(j)];
+    const torch::Tensor x = s.index_select(0, idx);
+    out.index_copy_(0, idx, m->options().dropout() > 0 ? m->paired_samples(x, gen) : m->predict(x));
+  }
+  return out;
+}
+
+torch::Tensor EnsembleValue::predict(const torch::Tensor& s) const {
+  torch::Tensor sum = members_.front()->predict(s);
+  for (size_t j = 1; j < members_.size(); ++j) sum = sum + members_[j]->predict(s);
+  return sum / static_cast<double>(members_.size());
+}
+
+double EnsembleValue::train(const torch::Tensor& s, const torch::Tensor& y, at::Generator& gen) {
+  const int64_t n = s.size(0);
+  double loss = 0.0;
+  for (size_t j = 0; j < members_.size(); ++j) {
+    if (!bootstrap_) {
+      loss += optimize(*opts_[j], [&] { return members_[j]->loss_backward(s, y, gen); });
+      continue;
+    }
+    // Member j's resample of the minibatch: N rows drawn with replacement.
+    const torch::Tensor rows = torch::randint(n, {n}, gen, torch::kLong);
+    const torch::Tensor sj = s.index_select(0, rows), yj = y.index_select(0, rows);
+    loss += optimize(*opts_[j], [&] { return members_[j]->loss_backward(sj, yj, gen); });
+  }
+  return loss / static_cast<double>(members_.size());
+}
+
+ValueUncertaintyRegistry& value_uncertainty_registry() {
+  static ValueUncertaintyRegistry* registry = [] {
+    auto* r = new ValueUncertaintyRegistry("value uncertainty source");
+    r->add({"dropout", "one MC-dropout V; sample k uses mask k (the paper)", {},
+            [](const Params&, const ValueModelOptions& o, at::Generator& g) -> std::unique_ptr<ValueUncertainty> {
+              return std::make_unique<DropoutValue>(o, g);
+            }});
+    r->add({"ensemble", "E value networks; sample k is member k mod E",
+            {{"e", "5", "members E (>= 2)"},
+             {"boot", "1", "1: member j trains on its own with-replacement resample of each minibatch; 0: on the minibatch"},
+             {"dropout", "0", "MC-dropout probability inside each member (0: deterministic members)"}},
+            [](const Params& p, const ValueModelOptions& o, at::Generator& g) -> std::unique_ptr<ValueUncertainty> {
+              ValueModelOptions mo = o;
+              mo.dropout(p.real("dropout", 0.0, 0.95));
+              return std::make_unique<EnsembleValue>(mo, p.integer("e", 2, 64), p.integer("boot", 0, 1) == 1, g);
+            }});
+    return r;
+  }();
+  return *registry;
+}
+
+std::unique_ptr<ValueUncertainty> make_value_uncertainty(const std::string& label, const ValueModelOptions& options,
+                                                         at::Generator& init_gen) {
+  return value_uncertainty_registry().make(label, options, init_gen);
+}
+
+std::string canonical_value_uncertainty(const std::string& label) {
+  const Params p = value_uncertainty_registry().params(label);
+  at::Generator scratch = make_generator(0);
+  value_uncertainty_registry().entry(p.name()).make(p, ValueModelOptions(1).hidden(1).hidden_layers(1), scratch);
+  return p.canonical();
+}
+
+ValueSourceSpec value_source_spec(const std::string& label) {
+  ValueSourceSpec s;
+  s.label = canonical_value_uncertainty(label);
+  const Params p = value_uncertainty_registry().params(label);
+  if (p.name() == "dropout") return s;
+  if (p.name() != "ensemble") {
+    throw std::invalid_argument("value uncertainty '" + label + "' is invalid here; expected dropout or ensemble (this "
+                                "agent builds its own networks and knows only the built-in sources)");
+  }
+  s.members = p.integer("e", 2, 64);
+  s.bootstrap = p.integer("boot", 0, 1) == 1;
+  s.dropout = p.real("dropout", 0.0, 0.95);
+  return s;
 }
 
 std::unique_ptr<ParticleDynamics> make_particle_dynamics(const std::string& label, const DynamicsContext& context,

@@ -145,4 +145,85 @@ class EnsembleDynamics final : public ParticleDynamics {
   uint64_t seed_;
 };
 
+// ---------------------------------------------------------------------------------------------
+// Uncertainty sources for a state-value function V
+
+/// An uncertainty source for V: what makes its K samples differ. Built in (by label through
+/// `value_uncertainty_registry()`): `dropout` (the paper: one MC-dropout V, sample k = mask k)
+/// and `ensemble:e=E` (E value networks; sample k is member k mod E; member j trains on its own
+/// with-replacement resample of each minibatch, `boot=0`: on the minibatch itself).
+class ValueUncertainty {
+ public:
+  virtual ~ValueUncertainty() = default;
+  /// Canonical label ("dropout", "ensemble:e=5").
+  virtual std::string label() const = 0;
+  /// K samples: s [B, D] -> [K, B].
+  virtual torch::Tensor samples(const torch::Tensor& states, int64_t k, at::Generator& gen) const = 0;
+  /// One sample per slice: s [K, B, D] -> [K, B], slice k from sample k.
+  virtual torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const = 0;
+  /// The mean prediction (dropout off; the members' mean): s [B, D] -> [B].
+  virtual torch::Tensor predict(const torch::Tensor& states) const = 0;
+  /// One Adam step per network toward targets [N] on states [N, D]; returns the mean loss.
+  virtual double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) = 0;
+  /// The networks (one for dropout, E for an ensemble).
+  virtual std::vector<ValueModel> networks() const = 0;
+};
+
+using ValueUncertaintyRegistry = Registry<ValueUncertainty, const ValueModelOptions&, at::Generator&>;
+/// The registry of V's uncertainty sources ("dropout", "ensemble" built in).
+ValueUncertaintyRegistry& value_uncertainty_registry();
+/// Builds the source `label` names for networks of `options` (lr included); parameters drawn
+/// from `init_gen`. Throws std::invalid_argument on a bad label.
+std::unique_ptr<ValueUncertainty> make_value_uncertainty(const std::string& label, const ValueModelOptions& options,
+                                                         at::Generator& init_gen);
+/// The canonical form of a value-uncertainty label (throws on a bad one).
+std::string canonical_value_uncertainty(const std::string& label);
+
+/// The settings a built-in value-source label names, for agents whose value or Q networks are
+/// their own (Dyna-Q's Q, DDPG's critic): `dropout` is one network (members 1, dropout -1 =
+/// the agent's own); `ensemble:e=E:boot=B:dropout=P` is E networks. Throws
+/// std::invalid_argument for a bad label or a registered source other than these two.
+struct ValueSourceSpec {
+  std::string label = "dropout";  ///< canonical
+  int64_t members = 1;
+  bool bootstrap = false;
+  double dropout = -1.0;
+};
+ValueSourceSpec value_source_spec(const std::string& label);
+
+/// The paper's V: one MC-dropout network.
+class DropoutValue final : public ValueUncertainty {
+ public:
+  DropoutValue(const ValueModelOptions& options, at::Generator& init_gen);
+  std::string label() const override { return "dropout"; }
+  torch::Tensor samples(const torch::Tensor& states, int64_t k, at::Generator& gen) const override;
+  torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const override;
+  torch::Tensor predict(const torch::Tensor& states) const override;
+  double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) override;
+  std::vector<ValueModel> networks() const override { return {v_}; }
+
+ private:
+  ValueModel v_{nullptr};
+  std::unique_ptr<Adam> opt_;
+};
+
+/// E value networks (see ValueUncertainty).
+class EnsembleValue final : public ValueUncertainty {
+ public:
+  /// members >= 2; each member's dropout is `options.dropout()` (the label's key, 0 by default).
+  EnsembleValue(const ValueModelOptions& options, int64_t members, bool bootstrap, at::Generator& init_gen);
+  std::string label() const override;
+  /// Sample k is member k mod E (an MC-dropout sample of it when its dropout > 0).
+  torch::Tensor samples(const torch::Tensor& states, int64_t k, at::Generator& gen) const override;
+  torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const override;
+  torch::Tensor predict(const torch::Tensor& states) const override;
+  double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) override;
+  std::vector<ValueModel> networks() const override { return members_; }
+
+ private:
+  std::vector<ValueModel> members_;
+  std::vector<std::unique_ptr<Adam>> opts_;
+  bool bootstrap_;
+};
+
 }  // namespace ar

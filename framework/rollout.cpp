@@ -66,6 +66,23 @@ torch::Tensor resample(const torch::Tensor& mu, const torch::Tensor& var, const 
   return out;
 }
 
+// One value sample per particle: particles [K, n, D] -> [K, n] (see RolloutModels).
+torch::Tensor paired_values(const RolloutModels& m, const torch::Tensor& particles) {
+  if (m.paired_value_samples) return m.paired_value_samples(particles);
+  const int64_t k = particles.size(0);
+  std::vector<torch::Tensor> rows;
+  for (int64_t j = 0; j < k; ++j) rows.push_back(m.value_samples(particles[j], k)[j]);
+  return torch::stack(rows);
+}
+
+// V's mean at each particle: particles [K, n, D] -> [K, n].
+torch::Tensor particle_value_means(const RolloutModels& m, const torch::Tensor& particles) {
+  const int64_t k = particles.size(0), n = particles.size(1), d = particles.size(2);
+  const torch::Tensor flat = particles.reshape({k * n, d});
+  const torch::Tensor v = m.value_mean ? m.value_mean(flat) : m.value_samples(flat, k).mean(0);
+  return v.reshape({k, n});
+}
+
 template <typename T>
 [[noreturn]] void fail(const char* owner, const char* field, const T& value, const char* expected) {
   std::ostringstream os;
@@ -107,7 +124,8 @@ RolloutModels model_callbacks(std::function<ParticleStep(int64_t, at::Generator&
 
 // ---------------------------------------------------------------------------------------------
 
-ReplayNormalization::ReplayNormalization(int64_t every, int64_t sample_size) : every_(every), sample_size_(sample_size) {
+ReplayNormalization::ReplayNormalization(int64_t every, int64_t sample_size, bool row_noise)
+    : every_(every), sample_size_(sample_size), row_noise_(row_noise) {
   if (every < 1) fail("ReplayNormalization", "every", every, ">= 1");
   if (sample_size < 2) fail("ReplayNormalization", "sample_size", sample_size, ">= 2");
 }
@@ -138,10 +156,59 @@ void ReplayNormalization::on_env_step(int64_t env_step, const ReplayBuffer& repl
   // Paper, section 3.2: f's error over the variance of all replay states; V's error over the
   // variance of E[V(s)] on states sampled from replay.
   const torch::Tensor states = replay.sample_states(sample_size_, gen);
-  const torch::Tensor expected_v = value_samples(states, particles).mean(0);
+  torch::Tensor expected_v;
+  if (!row_noise_) {
+    expected_v = value_samples(states, particles).mean(0);
+  } else {
+    // One call per state: each gets its own K masks, as a per-element dropout pass would.
+    expected_v = torch::empty({states.size(0)});
+    for (int64_t i = 0; i < states.size(0); ++i) {
+      expected_v[i] = value_samples(states.narrow(0, i, 1), particles).mean();
+    }
+  }
   set(replay.state_variance(), torch::var(expected_v, /*unbiased=*/false).item<double>());
   ++refreshes_;
   last_refresh_step_ = env_step;
+}
+
+torch::Tensor expanded_targets(const torch::Tensor& rewards, const torch::Tensor& terminal,
+                               const ValueExpansion& e, double gamma) {
+  const int64_t b = rewards.numel();
+  if (!e.defined() || rewards.dim() != 1 || terminal.numel() != b || e.depth.numel() != b ||
+      e.value_mean.size(1) != b || e.rewards.size(0) + 1 != e.value_mean.size(0)) {
+    throw std::invalid_argument("expanded_targets: rewards, terminal and the expansion disagree in size; expected [B] "
+                                "each and an expansion of [T, B] rewards and [T + 1, B] values");
+  }
+  const torch::Tensor r = rewards.to(torch::kDouble).contiguous(), term = terminal.contiguous();
+  const torch::Tensor mr = e.rewards.to(torch::kDouble).contiguous(), mm = e.value_mean.to(torch::kDouble).contiguous(),
+                      mv = e.value_var.to(torch::kDouble).contiguous(), depth = e.depth.contiguous();
+  const double* rp = r.data_ptr<double>();
+  const bool* tp = term.data_ptr<bool>();
+  const double *rew = mr.data_ptr<double>(), *mean = mm.data_ptr<double>(), *var = mv.data_ptr<double>();
+  const int64_t* dp = depth.data_ptr<int64_t>();
+  torch::Tensor out = torch::empty({b});
+  float* op = out.data_ptr<float>();
+  for (int64_t row = 0; row < b; ++row) {
+    if (tp[row]) {
+      op[row] = static_cast<float>(rp[row]);
+      continue;
+    }
+    // Candidate i: r + gamma * (discounted model rewards of i steps + gamma^i * value at step i).
+    double prefix = 0.0, discount = 1.0, num = 0.0, den = 0.0;
+    for (int64_t i = 0; i <= dp[row]; ++i) {
+      const double t_i = rp[row] + gamma * (prefix + discount * mean[i * b + row]);
+      const double var_i = gamma * gamma * discount * discount * var[i * b + row];
+      const double w = 1.0 / std::max(var_i, kVarianceFloor);
+      num += w * t_i;
+      den += w;
+      if (i < dp[row]) {
+        prefix += discount * rew[i * b + row];
+        discount *= gamma;
+      }
+    }
+    op[row] = static_cast<float>(num / den);
+  }
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -225,6 +292,10 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
   const int64_t b = start_states.size(0), d = start_states.size(1), k = options_.particles_;
   const int64_t max_h = rule_->max_horizon();
   const bool need_value = rule_->needs_value_variance() || options_.record_errors_;
+  const bool expand = rule_->expands_targets();
+  // The value-space normalizer replaces f's variance by V's spread over the particles, for
+  // whoever reads normalized variances this step.
+  const bool value_units = norm_->model_in_value_units() && (rule_reads_normalizer() || need_value);
   const VarianceNormalizer& rule_norm = rule_normalizer();
   const double nan = std::numeric_limits<double>::quiet_NaN();
 
@@ -235,6 +306,26 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
   std::vector<torch::Tensor> s_parts, a_parts, r_parts, s2_parts, term_parts, idx_parts, step_parts;
   torch::Tensor action_template;
   int64_t steps_run = 0;
+  torch::Tensor x_reward, x_mean, x_var;  // the expansion's [T, B], [T + 1, B], [T + 1, B]
+  if (expand) {
+    x_reward = torch::zeros({max_h, b});
+    x_mean = torch::full({max_h + 1, b}, nan);
+    x_var = torch::full({max_h + 1, b}, nan);
+    res.expansion.depth = torch::zeros({b}, torch::kLong);
+  }
+  // Mean and variance over the particles of (1 - terminal) * paired value, into row `at` of the
+  // expansion for the rows `idx`. particles [K, n, D].
+  const auto record_expansion = [&](int64_t at, const torch::Tensor& p, const torch::Tensor& idx) {
+    const int64_t kk = p.size(0), n = p.size(1);
+    const torch::Tensor alive_p = models.terminal(p.reshape({kk * n, d})).logical_not().to(torch::kFloat32).reshape({kk, n});
+    const MeanVar mv = mean_var_over_samples(paired_values(models, p) * alive_p);
+    if (!all_finite(mv.mean) || !all_finite(mv.var)) {
+      throw std::runtime_error("Rollout::run: the paired value samples are non-finite at expansion step " +
+                               std::to_string(at) + "; expected finite values");
+    }
+    x_mean[at].index_copy_(0, idx, mv.mean.to(torch::kFloat32));
+    x_var[at].index_copy_(0, idx, mv.var.to(torch::kFloat32));
+  };
 
   if (max_h > 0 && b > 0) {
     const ParticleStep step_particles = models.sample_particles(k, gen);
@@ -242,6 +333,13 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
     torch::Tensor particles = start_states.unsqueeze(0).expand({k, b, d}).clone();  // [K, B, D]
     torch::Tensor mean = start_states.clone();                                       // [B, D]
     torch::Tensor alive = active.defined() ? active.clone() : torch::ones({b}, torch::kBool);
+    if (expand) {
+      std::vector<int64_t> rows0 = true_indices(alive);
+      if (!rows0.empty()) {
+        const torch::Tensor idx0 = index_tensor(rows0);
+        record_expansion(0, particles.index_select(1, idx0), idx0);
+      }
+    }
     for (int64_t t = 0; t < max_h; ++t) {
       std::vector<int64_t> alive_rows = true_indices(alive);  // rows still rolling out
       const auto n = static_cast<int64_t>(alive_rows.size());
@@ -265,13 +363,20 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       }
 
       RolloutStepStats stats{t, var, torch::Tensor(), &alive_rows};
+      if (value_units) {
+        stats.model_var = mean_var_over_samples(particle_value_means(models, out)).var.unsqueeze(1);
+        if (!all_finite(stats.model_var)) {
+          throw std::runtime_error("Rollout::run: V's mean at the particles is non-finite at step " + std::to_string(t) +
+                                   "; expected finite values");
+        }
+      }
       if (need_value) {
         stats.value_var = mean_var_over_samples(models.value_samples(mu, k)).var;
         if (!all_finite(stats.value_var)) {
           throw std::runtime_error("Rollout::run: the value samples are non-finite at step " + std::to_string(t) +
                                    "; expected finite values");
         }
-        model_err[t].index_copy_(0, idx, norm_->model(var).amax(1).to(torch::kFloat32));
+        model_err[t].index_copy_(0, idx, norm_->model(stats.model_var).amax(1).to(torch::kFloat32));
         value_err[t].index_copy_(0, idx, norm_->value(stats.value_var).to(torch::kFloat32));
       }
       const torch::Tensor stop = rule_->should_stop(stats, rule_norm, gen).contiguous();
@@ -292,6 +397,11 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
         throw std::logic_error(os.str());
       }
       const torch::Tensor stored_c = stored.defined() ? stored.contiguous() : stored;
+      if (expand) {
+        x_reward[t].index_copy_(0, idx, r_t.to(torch::kFloat32));
+        record_expansion(t + 1, out, idx);
+        res.expansion.depth.index_add_(0, idx, torch::ones({n}, torch::kLong));
+      }
       // keep: the transition is kept (Algorithm 2, lines 15-19: the one whose stop test fires is
       // not; a rule's keep_transitions may drop more); next_alive: not stopped and not terminal.
       torch::Tensor keep = torch::empty({n}, torch::kBool), next_alive = torch::empty({n}, torch::kBool);
@@ -348,6 +458,11 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
 
   res.model_error = model_err.narrow(0, 0, steps_run);
   res.value_error = value_err.narrow(0, 0, steps_run);
+  if (expand) {
+    res.expansion.rewards = x_reward.narrow(0, 0, steps_run);
+    res.expansion.value_mean = x_mean.narrow(0, 0, steps_run + 1);
+    res.expansion.value_var = x_var.narrow(0, 0, steps_run + 1);
+  }
   if (s_parts.empty()) {
     res.states = torch::zeros({0, d});
     res.actions = action_template.defined() ? action_template : torch::zeros({0}, torch::kLong);

@@ -45,6 +45,14 @@ struct RolloutModels {
   std::function<torch::Tensor(const torch::Tensor&, int64_t)> value_samples;
   /// Batched termination function of the env: [n, D] -> [n] bool.
   TerminationFn terminal;
+  /// Optional. One value sample per particle, the value the agent's targets bootstrap from:
+  /// particles [K, n, D] -> [K, n], sample k at slice k (MC dropout: mask k; an ensemble:
+  /// member k mod E). Target-expanding rules (steve) read it. Unset: value_samples on each slice,
+  /// keeping sample k (the same distribution, K times the work).
+  std::function<torch::Tensor(const torch::Tensor&)> paired_value_samples;
+  /// Optional. The value function's mean: states [n, D] -> [n] (dropout off, or the ensemble's
+  /// mean). The value-space normalizer reads it. Unset: the mean of K value_samples.
+  std::function<torch::Tensor(const torch::Tensor&)> value_mean;
 
   /// Throws std::invalid_argument naming the first callback that is missing.
   void validate() const;
@@ -72,6 +80,10 @@ class VarianceNormalizer {
   virtual torch::Tensor model(const torch::Tensor& var) const = 0;
   /// Value variance [n] -> normalized [n].
   virtual torch::Tensor value(const torch::Tensor& var) const = 0;
+  /// Whether the model's uncertainty is measured in return units: the rollout then hands rules
+  /// (and model()) the variance over the K particles of V's mean at each particle, [n, 1],
+  /// instead of f's per-dimension variance [n, D] (the value-space normalizer).
+  virtual bool model_in_value_units() const { return false; }
   /// Called by the agent after every environment step (env_step counts from 1); a normalizer
   /// that depends on data refreshes itself here. `value_samples` is RolloutModels::value_samples.
   virtual void on_env_step(int64_t env_step, const ReplayBuffer& replay,
@@ -93,11 +105,14 @@ class NoNormalization final : public VarianceNormalizer {
 /// variance / variance of E[V(s)] over `sample_size` states drawn from replay. Both refreshed on
 /// the first call and then every `every` environment steps. Until the first refresh both
 /// divisors are 1. A small floor (1e-8) keeps a constant dimension from dividing by zero.
+/// E[V(s)] is the mean of K samples with masks shared by the sampled states; `row_noise` draws
+/// K independent masks per state instead (the PyTorch peer's divisor, "replay-rownoise"), which
+/// adds the MC noise var_V(s) / K of each state's estimate to the divisor.
 class ReplayNormalization final : public VarianceNormalizer {
  public:
   /// every >= 1, sample_size >= 2; else std::invalid_argument naming the field.
-  ReplayNormalization(int64_t every, int64_t sample_size);
-  std::string name() const override { return "replay"; }
+  ReplayNormalization(int64_t every, int64_t sample_size, bool row_noise = false);
+  std::string name() const override { return row_noise_ ? "replay-rownoise" : "replay"; }
   torch::Tensor model(const torch::Tensor& var) const override;
   torch::Tensor value(const torch::Tensor& var) const override;
   void on_env_step(int64_t env_step, const ReplayBuffer& replay,
@@ -112,17 +127,30 @@ class ReplayNormalization final : public VarianceNormalizer {
 
  private:
   int64_t every_, sample_size_;
+  bool row_noise_;
   torch::Tensor state_var_;  // undefined until the first refresh (acts as 1)
   double value_var_ = 1.0;
   int64_t refreshes_ = 0;
   int64_t last_refresh_step_ = 0;
 };
 
+/// The model's uncertainty in return units (VarianceNormalizer::model_in_value_units): no
+/// divisors, the rollout compares Var_k[mean V(p_k)] over the K particles p_k with V's own
+/// variance at the mean state. Reads RolloutModels::value_mean.
+class ValueSpaceNormalization final : public VarianceNormalizer {
+ public:
+  std::string name() const override { return "value-space"; }
+  torch::Tensor model(const torch::Tensor& var) const override { return var; }
+  torch::Tensor value(const torch::Tensor& var) const override { return var; }
+  bool model_in_value_units() const override { return true; }
+};
+
 /// What a horizon rule sees at one rollout step, for the n rows still active.
 struct RolloutStepStats {
   /// Step index t, from 0 (the transition from s_t to s_{t+1}).
   int64_t step = 0;
-  /// Variance of f over the K particles, [n, D].
+  /// Variance of f over the K particles, [n, D] (under a value-space normalizer: the variance
+  /// over the particles of V's mean, [n, 1]).
   torch::Tensor model_var;
   /// Variance of the K value samples at s_{t+1}, [n]; undefined when neither the rule nor
   /// record_errors needs it.
@@ -167,6 +195,10 @@ class HorizonRule {
     (void)stats, (void)norm;
     return {};
   }
+  /// Whether the rule changes the learning target instead of adding simulated transitions
+  /// (STEVE): the rollout then records RolloutResult::expansion and the agent's Dyna step trains
+  /// on the real batch with expanded_targets(). Agents without a target hook reject such rules.
+  virtual bool expands_targets() const { return false; }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -215,6 +247,29 @@ struct RolloutOptions {
 /// std::invalid_argument naming the label and what was expected.
 RolloutOptions rollout_options_from_label(const std::string& label);
 
+/// What a target-expanding rule (STEVE) records along the rollout, per start row b and
+/// candidate i = 0..depth[b]: candidate i bootstraps from the particles after i model steps
+/// (i = 0: the start state itself). T = steps run.
+struct ValueExpansion {
+  /// [T, B] the model reward of step t along the mean path (0 where the row did not run).
+  torch::Tensor rewards;
+  /// [T + 1, B] mean over the K particles p_k of (1 - terminal(p_k)) v_k(p_k), v_k the k-th
+  /// paired value sample (RolloutModels::paired_value_samples); NaN where not reached.
+  torch::Tensor value_mean;
+  /// [T + 1, B] the (unbiased) variance over the K particles of the same.
+  torch::Tensor value_var;
+  /// [B] int64: model steps taken from each start row (0 for inactive rows).
+  torch::Tensor depth;
+  bool defined() const { return depth.defined(); }
+};
+
+/// STEVE's target (Buckman et al. 2018) for each real transition (r, s') whose s' started the
+/// rollout: candidates T_i = r + gamma (sum_{j<i} gamma^j r_j + gamma^i m_i) for i = 0..depth,
+/// with variance gamma^(2 (i + 1)) v_i, mixed with weights 1 / max(variance, 1e-8). Rows whose
+/// real transition is terminal get r. rewards [B], terminal [B] bool -> targets [B].
+torch::Tensor expanded_targets(const torch::Tensor& rewards, const torch::Tensor& terminal,
+                               const ValueExpansion& expansion, double gamma);
+
 /// Simulated transitions and the per-start-state record of one rollout. M = transitions kept,
 /// B = start states, T = steps run (<= max horizon).
 struct RolloutResult {
@@ -231,6 +286,8 @@ struct RolloutResult {
   torch::Tensor model_error;
   /// [T, B] normalized value error norm(var_V(s_{t+1})); NaN where not evaluated.
   torch::Tensor value_error;
+  /// Recorded when the rule expands targets (HorizonRule::expands_targets), else undefined.
+  ValueExpansion expansion;
   int64_t size() const { return states.defined() ? states.size(0) : 0; }
 };
 

@@ -263,6 +263,12 @@ torch::Tensor ValueModelImpl::samples(const torch::Tensor& states, int64_t sampl
   return net_->forward_weight_samples(states, net_->sample_masks(samples, gen)).squeeze(-1);
 }
 
+torch::Tensor ValueModelImpl::paired_samples(const torch::Tensor& states, at::Generator& gen) const {
+  if (states.dim() != 3) bad_shapes("ValueModel::paired_samples", {states}, "states [K, B, D]");
+  check_states(states, "ValueModel::paired_samples");
+  return net_->forward_masked(states, net_->sample_masks(states.size(0), gen)).squeeze(-1);
+}
+
 MeanVar ValueModelImpl::predict_mc(const torch::Tensor& states, int64_t samples, at::Generator& gen) const {
   check_samples(samples, "ValueModel::predict_mc");
   if (options_.dropout() == 0.0) {

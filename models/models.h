@@ -168,6 +168,9 @@ class ValueModelImpl : public torch::nn::Module {
   torch::Tensor samples(const torch::Tensor& states, int64_t samples, at::Generator& gen) const;
   /// Mean and variance over K samples: s [B, D] -> {[B], [B]}.
   MeanVar predict_mc(const torch::Tensor& states, int64_t samples, at::Generator& gen) const;
+  /// One sample per slice: s [K, B, D] -> [K, B], slice k with dropout mask k (K masks drawn
+  /// from `gen`), e.g. K particles each paired with its own network sample.
+  torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const;
   /// Mean squared error to targets [N], dropout on: s [N, D] -> scalar.
   torch::Tensor loss(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) const;
 

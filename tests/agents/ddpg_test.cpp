@@ -72,7 +72,7 @@ TEST(Ddpg, ActionsStayInsideTheBoxAndValueSamplesHaveShapeKB) {
 }
 
 TEST(Ddpg, RunsEveryStrategyOnPendulumDeterministically) {
-  for (const std::string strategy : {"none", "fixed2", "adaptive"}) {
+  for (const std::string strategy : {"none", "fixed2", "adaptive", "steve:h=2"}) {
     std::vector<double> returns[2];
     torch::Tensor weights[2];
     for (int run = 0; run < 2; ++run) {

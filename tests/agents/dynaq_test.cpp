@@ -13,9 +13,11 @@ namespace ar {
 namespace {
 
 std::unique_ptr<DynaQAgent> make_dynaq(const std::string& strategy, uint64_t seed, const Env& env,
-                                       const TerminationFn& terminal = cartpole_terminal) {
+                                       const TerminationFn& terminal = cartpole_terminal,
+                                       const std::string& q_uncertainty = "dropout") {
   DynaQConfig c;
   c.rollout = rollout_options_from_label(strategy);
+  c.q_uncertainty = q_uncertainty;
   return std::make_unique<DynaQAgent>(c, env.observation_space(), env.action_space(), terminal, RunRngs(seed));
 }
 
@@ -59,6 +61,44 @@ TEST(DynaQ, ValueSamplesAreMaxOverActionsPerMcSample) {
   EXPECT_TRUE(torch::allclose(v, torch::full({10, 5}, 3.0f)));
 }
 
+TEST(DynaQ, AQEnsembleSamplesMemberKModEAndActsOnTheMembersMean) {
+  CartPole env;
+  DynaQConfig c;
+  c.q_uncertainty = "ensemble:e=3";
+  DynaQAgent agent(c, env.observation_space(), env.action_space(), cartpole_terminal, RunRngs(3));
+  ASSERT_EQ(agent.members(), 3);
+  for (size_t j = 0; j < 3; ++j) {
+    make_constant(agent.q(j), {static_cast<float>(j), 10.0f - static_cast<float>(j)});
+    make_constant(agent.q_target(j), {20.0f + static_cast<float>(j), 0.0f});
+  }
+  const torch::Tensor s = torch::randn({4, 4});
+  const torch::Tensor v = agent.value_samples(s, 6);
+  for (int64_t k = 0; k < 6; ++k) EXPECT_TRUE(torch::allclose(v[k], torch::full({4}, 10.0f - (k % 3)))) << k;
+  EXPECT_TRUE(torch::allclose(agent.q_values(s), torch::tensor({1.0f, 9.0f}).expand({4, 2})));
+  // STEVE's paired samples come from member k mod E's target network.
+  const torch::Tensor pv = agent.rollout_models().paired_value_samples(torch::randn({6, 4, 4}));
+  for (int64_t k = 0; k < 6; ++k) EXPECT_TRUE(torch::allclose(pv[k], torch::full({4}, 20.0f + (k % 3)))) << k;
+  // Each member's target is its own target network's.
+  const torch::Tensor y = agent.q_targets(torch::zeros({1}), torch::zeros({1, 4}), torch::tensor({false}), 2);
+  EXPECT_NEAR(y[0].item<float>(), 0.99f * 22.0f, 1e-4);
+}
+
+TEST(DynaQ, EveryEnsembleMemberLearnsTowardItsTarget) {
+  CartPole env;
+  DynaQConfig c;
+  c.q_uncertainty = "ensemble:e=2";
+  DynaQAgent agent(c, env.observation_space(), env.action_space(), cartpole_terminal, RunRngs(4));
+  const torch::Tensor s = torch::randn({16, 4});
+  const torch::Tensor a = torch::ones({16}, torch::kLong);
+  std::vector<float> before;
+  for (size_t j = 0; j < 2; ++j) before.push_back(std::abs(agent.q(j)->forward(s)[0][1].item<float>() - 5.0f));
+  for (int i = 0; i < 100; ++i) agent.train_q(s, a, torch::full({16}, 5.0f), s, torch::ones({16}, torch::kBool));
+  for (size_t j = 0; j < 2; ++j) {
+    EXPECT_LT(std::abs(agent.q(j)->forward(s)[0][1].item<float>() - 5.0f), 0.5f * before[j]) << j;
+  }
+  EXPECT_FALSE(torch::equal(agent.q(0)->weight(0), agent.q(1)->weight(0)));
+}
+
 TEST(DynaQ, HardUpdateCopiesTheOnlineNetwork) {
   CartPole env;
   auto agent = make_dynaq("none", 3, env);
@@ -73,12 +113,15 @@ TEST(DynaQ, HardUpdateCopiesTheOnlineNetwork) {
 
 TEST(DynaQ, RunsEveryStrategyOnCartPoleAcrobotAndMountainCarDeterministically) {
   for (const std::string id : {"CartPole-v1", "Acrobot-v1", "MountainCar-v0"}) {
-    for (const std::string strategy : {"none", "fixed2", "adaptive"}) {
+    for (const std::string strategy : {"none", "fixed2", "adaptive", "steve:h=2", "adaptive|ensemble:e=2"}) {
       std::vector<double> returns[2];
       torch::Tensor weights[2];
       for (int run = 0; run < 2; ++run) {
         std::unique_ptr<Env> env = make_env(id);
-        auto agent = make_dynaq(strategy, 5, *env, termination_fn(id));
+        // "rule|q source": the Q ensemble under the paper's rule.
+        const size_t bar = strategy.find('|');
+        auto agent = make_dynaq(strategy.substr(0, bar), 5, *env, termination_fn(id),
+                                bar == std::string::npos ? "dropout" : strategy.substr(bar + 1));
         for (const auto& m : train(*env, *agent, LoopOptions().episodes(3).max_steps(60).env_seed(5)))
           returns[run].push_back(m.return_);
         weights[run] = agent->q()->weight(1).clone();

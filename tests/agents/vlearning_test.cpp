@@ -76,7 +76,7 @@ TEST(VLearning, EpsilonDecaysPerEpisode) {
 }
 
 TEST(VLearning, ASeededRunIsDeterministicForEveryStrategy) {
-  for (const std::string strategy : {"none", "fixed2", "adaptive", "adaptive-unnorm"}) {
+  for (const std::string strategy : {"none", "fixed2", "adaptive", "adaptive-unnorm", "steve"}) {
     std::vector<double> returns[2], horizons[2];
     torch::Tensor weights[2];
     for (int run = 0; run < 2; ++run) {
@@ -95,8 +95,31 @@ TEST(VLearning, ASeededRunIsDeterministicForEveryStrategy) {
   }
 }
 
+TEST(VLearning, AValueEnsembleRunIsDeterministicAndFeedsTheRollout) {
+  std::vector<double> returns[2];
+  for (int run = 0; run < 2; ++run) {
+    CartPole env;
+    VLearningConfig c = small_config("adaptive");
+    c.value_uncertainty = "ensemble:e=3";
+    auto agent = make_agent(c, 7, env);
+    EXPECT_EQ(agent->value_source().label(), "ensemble:e=3");
+    for (const auto& m : train(env, *agent, LoopOptions().episodes(8).max_steps(60).env_seed(7))) {
+      returns[run].push_back(m.return_);
+    }
+    // The rollout's value samples are the members' predictions (member k mod 3).
+    const torch::Tensor s = torch::randn({5, 4});
+    const torch::Tensor v = agent->rollout_models().value_samples(s, 6);
+    const auto members = agent->value_source().networks();
+    for (int64_t k = 0; k < 6; ++k) EXPECT_TRUE(torch::equal(v[k], members[static_cast<size_t>(k % 3)]->predict(s)));
+  }
+  EXPECT_EQ(returns[0], returns[1]);
+  VLearningConfig bad = small_config("none");
+  bad.value_uncertainty = "ensemble:e=0";
+  EXPECT_THROW(bad.validate(), std::invalid_argument);
+}
+
 TEST(VLearning, RolloutStrategiesProduceTheirHorizons) {
-  for (const std::string strategy : {"fixed3", "adaptive-unnorm"}) {
+  for (const std::string strategy : {"fixed3", "steve", "adaptive-unnorm"}) {
     CartPole env;
     auto agent = make_agent(small_config(strategy), 3, env);
     const auto metrics = train(env, *agent, LoopOptions().episodes(20).max_steps(80));
@@ -107,8 +130,8 @@ TEST(VLearning, RolloutStrategiesProduceTheirHorizons) {
     }
     ASSERT_GT(n, 0) << strategy;
     horizon /= n;
-    if (strategy == "fixed3") {
-      // Exactly 3 unless a predicted terminal state ends a rollout first.
+    if (strategy == "fixed3" || strategy == "steve") {
+      // Exactly 3 unless a predicted terminal state ends a rollout first (steve: h = 3 by default).
       EXPECT_LE(horizon, 3.0);
       EXPECT_GT(horizon, 2.0);
     } else {

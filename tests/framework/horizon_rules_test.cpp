@@ -242,6 +242,127 @@ TEST(RuleContract, AnUndeclaredNormalizerReadIsAnErrorAndDeclaredReadsRefresh) {
   EXPECT_EQ(dynamic_cast<const ReplayNormalization*>(&fixed.normalizer())->refreshes(), 0);
 }
 
+// The closed-form STEVE mix of candidates with means m_i and variances v_i.
+double steve_mix(double r, double gamma, const std::vector<double>& model_rewards, const std::vector<double>& m,
+                 const std::vector<double>& v) {
+  double num = 0, den = 0, prefix = 0;
+  for (size_t i = 0; i < m.size(); ++i) {
+    const double t = r + gamma * (prefix + std::pow(gamma, static_cast<double>(i)) * m[i]);
+    const double w = 1.0 / std::max(std::pow(gamma, 2.0 * static_cast<double>(i + 1)) * v[i], 1e-8);
+    num += w * t, den += w;
+    if (i < model_rewards.size()) prefix += std::pow(gamma, static_cast<double>(i)) * model_rewards[i];
+  }
+  return num / den;
+}
+
+TEST(SteveRule, RecordsTheExpansionAndStoresNoTransitions) {
+  // Without resampling particle k keeps x = sqrt((t + 1) L) z_k; the unset paired callback falls
+  // back to value sample k of value_samples at slice k, sqrt(L) z_k: mean 0, variance L at every
+  // candidate. Model reward of step t: the next counter, t + 1.
+  ScaledVarianceWorld w;
+  Rollout r(RolloutOptions().strategy("steve:h=4").particles(10).resample(false));
+  EXPECT_EQ(r.label(), "steve:h=4");
+  at::Generator g = make_generator(0);
+  const RolloutResult res = r.run(starts({1.0f, 4.0f}), torch::tensor({true, false}), w.models(), g);
+  EXPECT_EQ(res.size(), 0);
+  ASSERT_TRUE(res.expansion.defined());
+  EXPECT_EQ(res.expansion.depth[0].item<int64_t>(), 4);
+  EXPECT_EQ(res.expansion.depth[1].item<int64_t>(), 0);  // inactive row
+  ASSERT_EQ(res.expansion.value_mean.sizes(), (torch::IntArrayRef{5, 2}));
+  for (int64_t i = 0; i <= 4; ++i) {
+    EXPECT_NEAR(res.expansion.value_mean[i][0].item<float>(), 0.0f, 1e-5) << i;
+    EXPECT_NEAR(res.expansion.value_var[i][0].item<float>(), 1.0f, 1e-5) << i;
+    if (i < 4) EXPECT_FLOAT_EQ(res.expansion.rewards[i][0].item<float>(), static_cast<float>(i + 1)) << i;
+  }
+  // The targets: the closed-form mix for the live row; r alone for a terminal real transition.
+  const double gamma = 0.9;
+  const torch::Tensor y =
+      expanded_targets(torch::tensor({0.5f, 2.0f}), torch::tensor({false, true}), res.expansion, gamma);
+  EXPECT_NEAR(y[0].item<float>(), steve_mix(0.5, gamma, {1, 2, 3, 4}, {0, 0, 0, 0, 0}, {1, 1, 1, 1, 1}), 1e-5);
+  EXPECT_FLOAT_EQ(y[1].item<float>(), 2.0f);
+}
+
+TEST(SteveRule, ParticleValuesAreZeroedWhereTheParticleIsTerminal) {
+  // Particles with x > 0 are terminal (the mean, x = 0, is not): the recorded value is the mean
+  // and variance of (1 - terminal_k) v_k over the particles, here with a paired callback
+  // v_k = 3 + k.
+  ScaledVarianceWorld w;
+  RolloutModels m = w.models();
+  m.terminal = [](const torch::Tensor& s) { return s.select(1, 1).gt(1e-4); };
+  m.paired_value_samples = [](const torch::Tensor& p) {
+    return (torch::arange(p.size(0), torch::kFloat32) + 3).unsqueeze(1).expand({p.size(0), p.size(1)}).contiguous();
+  };
+  Rollout r(RolloutOptions().strategy("steve:h=2").particles(10).resample(false));
+  at::Generator g = make_generator(0);
+  const RolloutResult res = r.run(starts({1.0f}), {}, m, g);
+  const torch::Tensor z = unit_pattern(10);
+  torch::Tensor v = torch::arange(10, torch::kFloat32) + 3;
+  EXPECT_NEAR(res.expansion.value_mean[0][0].item<float>(), v.mean().item<float>(), 1e-5);  // start: no particle terminal
+  v = v * z.le(1e-4).to(torch::kFloat32);
+  for (int64_t i = 1; i <= 2; ++i) {
+    EXPECT_NEAR(res.expansion.value_mean[i][0].item<float>(), v.mean().item<float>(), 1e-5) << i;
+    EXPECT_NEAR(res.expansion.value_var[i][0].item<float>(), v.var().item<float>(), 1e-4) << i;
+  }
+}
+
+TEST(SteveRule, TheMixFavoursLowVarianceCandidatesAndTerminalStartsGiveTheReward) {
+  // Two candidates: one certain (variance ~0) wins whatever the other says.
+  ValueExpansion e;
+  e.rewards = torch::tensor({{1.0f}});
+  e.value_mean = torch::tensor({{10.0f}, {-50.0f}});
+  e.value_var = torch::tensor({{1e3f}, {0.0f}});
+  e.depth = torch::tensor({int64_t{1}});
+  const torch::Tensor y = expanded_targets(torch::tensor({0.0f}), torch::tensor({false}), e, 0.5);
+  EXPECT_NEAR(y[0].item<float>(), steve_mix(0, 0.5, {1}, {10, -50}, {1e3, 0}), 1e-4);
+  EXPECT_NEAR(y[0].item<float>(), 0.5 * (1 + 0.5 * -50), 1e-3);
+  EXPECT_THROW(expanded_targets(torch::tensor({0.0f, 1.0f}), torch::tensor({false, false}), e, 0.5),
+               std::invalid_argument);
+}
+
+TEST(ValueSpaceNormalization, ComparesVsSpreadOverParticlesWithVsOwnVariance) {
+  // V's mean is 0.5 x, so its variance over the particles at step t is 0.25 (t + 1) L; V's own
+  // variance is L. adaptive:c stops at the first t + 1 > 4 c: horizon floor(4 c).
+  ScaledVarianceWorld w;
+  RolloutModels m = w.models();
+  m.value_mean = [](const torch::Tensor& s) { return 0.5 * s.select(1, 1); };
+  for (double c : {0.3, 1.1, 2.6}) {
+    Rollout r = rollout("adaptive:c=" + std::to_string(c) + ":norm=value-space");
+    at::Generator g = make_generator(0);
+    const RolloutResult res = r.run(starts({1.0f, 9.0f}), {}, m, g);
+    const auto expected = static_cast<int64_t>(std::floor(4 * c));
+    EXPECT_EQ(res.horizon[0].item<int64_t>(), expected) << c;
+    EXPECT_EQ(res.horizon[1].item<int64_t>(), expected) << c;
+  }
+  // Unset value_mean: the mean of K value samples, which here is 0 at every particle, so the
+  // model side is 0 and the rollout runs to the cap.
+  Rollout r = rollout("adaptive:norm=value-space", 7);
+  at::Generator g = make_generator(0);
+  EXPECT_EQ(r.run(starts({1.0f}), {}, w.models(), g).horizon[0].item<int64_t>(), 7);
+}
+
+TEST(ReplayRowNoise, EachSampledStateGetsItsOwnValueSamples) {
+  // A value function that returns the call number: the shared-mask divisor sees one call (all
+  // states equal, variance floored); the per-row one sees calls 0..n-1, variance (n^2 - 1) / 12.
+  ReplayBuffer replay(ReplayOptions(2).capacity(64));
+  for (int i = 0; i < 40; ++i) {
+    replay.add((Eigen::VectorXf(2) << static_cast<float>(i), 1.0f).finished(), 0, 0, Eigen::VectorXf::Zero(2), false,
+               false);
+  }
+  for (bool row_noise : {false, true}) {
+    int calls = 0;
+    auto value = [&calls](const torch::Tensor& s, int64_t k) {
+      return torch::full({k, s.size(0)}, static_cast<float>(calls++));
+    };
+    ReplayNormalization norm(100, 16, row_noise);
+    EXPECT_EQ(norm.name(), row_noise ? "replay-rownoise" : "replay");
+    at::Generator g = make_generator(1);
+    norm.on_env_step(1, replay, value, 5, g);
+    EXPECT_EQ(calls, row_noise ? 16 : 1);
+    EXPECT_NEAR(norm.value_variance(), row_noise ? (16.0 * 16.0 - 1) / 12 : 1e-8, 1e-6);
+  }
+  EXPECT_EQ(rollout("adaptive:norm=replay-rownoise").normalizer().name(), "replay-rownoise");
+}
+
 TEST(RunningNormalization, TracksExponentialMovingVariances) {
   // States x_i = i in dimension 0 and a constant in 1; E[V(s)] = x_0. West's recursion against
   // a direct weighted computation.

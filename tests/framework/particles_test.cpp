@@ -142,5 +142,78 @@ TEST(ParticleDynamicsRegistry, LabelsAndErrors) {
   EXPECT_EQ(make_particle_dynamics("ensemble:e=3:ts=1", context(), init)->label(), "ensemble:e=3:ts=1");
 }
 
+ValueModelOptions value_options(double dropout = 0.0) {
+  return ValueModelOptions(3).hidden(16).hidden_layers(2).dropout(dropout).lr(1e-2);
+}
+
+TEST(DropoutValue, IsTheMcDropoutValueModelItWraps) {
+  at::Generator g1 = make_generator(4), g2 = make_generator(4);
+  DropoutValue source(value_options(0.1), g1);
+  ValueModel twin(value_options(0.1), g2);
+  const torch::Tensor s = torch::randn({6, 3}, g1);
+  at::Generator a = make_generator(9), b = make_generator(9);
+  EXPECT_TRUE(torch::equal(source.samples(s, 5, a), twin->samples(s, 5, b)));
+  const torch::Tensor p = torch::randn({5, 6, 3}, g1);
+  EXPECT_TRUE(torch::equal(source.paired_samples(p, a), twin->paired_samples(p, b)));
+  EXPECT_TRUE(torch::equal(source.predict(s), twin->predict(s)));
+  EXPECT_EQ(source.networks().size(), 1u);
+}
+
+TEST(EnsembleValue, SampleKIsMemberKModEAndTheMeanIsTheMembersMean) {
+  at::Generator init = make_generator(1);
+  EnsembleValue e(value_options(), 3, /*bootstrap=*/true, init);
+  EXPECT_EQ(e.label(), "ensemble:e=3");
+  const std::vector<ValueModel> m = e.networks();
+  ASSERT_EQ(m.size(), 3u);
+  EXPECT_FALSE(torch::equal(m[0]->net()->weight(0), m[1]->net()->weight(0)));  // independent inits
+  at::Generator g = make_generator(2);
+  const torch::Tensor s = torch::randn({4, 3}, g);
+  const torch::Tensor v = e.samples(s, 7, g);
+  ASSERT_EQ(v.sizes(), (torch::IntArrayRef{7, 4}));
+  for (int64_t k = 0; k < 7; ++k) EXPECT_TRUE(torch::equal(v[k], m[static_cast<size_t>(k % 3)]->predict(s))) << k;
+  const torch::Tensor p = torch::randn({5, 4, 3}, g);
+  const torch::Tensor pv = e.paired_samples(p, g);
+  for (int64_t k = 0; k < 5; ++k) EXPECT_TRUE(torch::equal(pv[k], m[static_cast<size_t>(k % 3)]->predict(p[k]))) << k;
+  EXPECT_TRUE(torch::allclose(e.predict(s), (m[0]->predict(s) + m[1]->predict(s) + m[2]->predict(s)) / 3));
+}
+
+TEST(EnsembleValue, EveryMemberLearnsAndTheBootstrapGivesEachItsOwnRows) {
+  at::Generator sg = make_generator(3);
+  const torch::Tensor s = torch::randn({32, 3}, sg);
+  const torch::Tensor y = s.select(1, 0) * 2;  // V(s) = 2 s_0
+  auto fit = [&](bool bootstrap) {
+    at::Generator init = make_generator(5), g = make_generator(6);
+    auto e = std::make_unique<EnsembleValue>(value_options(), 2, bootstrap, init);
+    const double first = e->train(s, y, g);
+    double last = first;
+    for (int i = 0; i < 200; ++i) last = e->train(s, y, g);
+    EXPECT_LT(last, 0.2 * first) << bootstrap;
+    for (const ValueModel& m : e->networks()) {
+      EXPECT_LT(torch::mse_loss(m->predict(s), y).item<double>(), 0.2 * first) << bootstrap;
+    }
+    return e;
+  };
+  const auto plain = fit(false), boot = fit(true);
+  // Same inits and targets: only the per-member resample can make the two ensembles differ.
+  EXPECT_FALSE(torch::equal(plain->networks()[0]->net()->weight(0), boot->networks()[0]->net()->weight(0)));
+}
+
+TEST(ValueUncertaintyRegistry, LabelsAndErrors) {
+  EXPECT_EQ(canonical_value_uncertainty("dropout"), "dropout");
+  EXPECT_EQ(canonical_value_uncertainty("ensemble:boot=0:e=4"), "ensemble:e=4:boot=0");
+  EXPECT_THROW(canonical_value_uncertainty("ensemble:e=1"), std::invalid_argument);
+  EXPECT_THROW(canonical_value_uncertainty("ensemble:boot=2"), std::invalid_argument);
+  EXPECT_THROW(canonical_value_uncertainty("ensemble:ts=1"), std::invalid_argument);
+  EXPECT_THROW(canonical_value_uncertainty("gp"), std::invalid_argument);
+  const ValueSourceSpec d = value_source_spec("dropout");
+  EXPECT_EQ(d.members, 1);
+  EXPECT_LT(d.dropout, 0);
+  const ValueSourceSpec e = value_source_spec("ensemble:e=3:dropout=0.1");
+  EXPECT_EQ(e.members, 3);
+  EXPECT_TRUE(e.bootstrap);
+  EXPECT_DOUBLE_EQ(e.dropout, 0.1);
+  EXPECT_EQ(e.label, "ensemble:e=3:dropout=0.1");
+}
+
 }  // namespace
 }  // namespace ar
