@@ -16,6 +16,7 @@ void DdpgConfig::validate() const {
   c.decay("tau", tau).unit("gamma", gamma).unit("exploration_noise", exploration_noise);
   c.non_negative("random_steps", random_steps).positive("batch", batch).positive("rollout_samples", rollout_samples);
   c.at_least("capacity", capacity, batch, "batch").positive("learning_starts", learning_starts);
+  value_source_spec(critic_uncertainty);
   model.validate();
   rollout.validate();
 }
@@ -37,18 +38,21 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
       rngs_.model_init);
   const MlpOptions ao =
       MlpOptions(state_dim_, action_dim_).hidden(config_.actor_hidden).hidden_layers(config_.hidden_layers).dropout(0.0);
+  critic_spec_ = value_source_spec(config_.critic_uncertainty);
   const MlpOptions co = MlpOptions(state_dim_ + action_dim_, 1)
                             .hidden(config_.critic_hidden)
                             .hidden_layers(config_.hidden_layers)
-                            .dropout(config_.critic_dropout);
+                            .dropout(critic_spec_.dropout >= 0 ? critic_spec_.dropout : config_.critic_dropout);
   actor_ = Mlp(ao, rngs_.model_init);
   actor_target_ = Mlp(ao, rngs_.model_init);
-  critic_ = Mlp(co, rngs_.model_init);
-  critic_target_ = Mlp(co, rngs_.model_init);
+  for (int64_t j = 0; j < critic_spec_.members; ++j) {
+    critics_.emplace_back(co, rngs_.model_init);
+    critic_targets_.emplace_back(co, rngs_.model_init);
+  }
   hard_update(*actor_target_, *actor_);
-  hard_update(*critic_target_, *critic_);
+  for (size_t j = 0; j < critics_.size(); ++j) hard_update(*critic_targets_[j], *critics_[j]);
   opt_actor_ = make_adam(*actor_, config_.actor_lr);
-  opt_critic_ = make_adam(*critic_, config_.critic_lr);
+  for (Mlp& net : critics_) opt_critics_.push_back(make_adam(*net, config_.critic_lr));
 
   models_ = model_->rollout_callbacks();
   models_.terminal = std::move(terminal);
@@ -58,7 +62,19 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
   models_.paired_value_samples = [this](const torch::Tensor& p) {
     torch::NoGradGuard no_grad;
     const torch::Tensor x = torch::cat({p, scale(actor_target_->forward(p))}, -1);
-    return critic_target_->forward_masked(x, critic_target_->sample_masks(p.size(0), rngs_.dropout)).squeeze(-1);
+    const auto e = static_cast<int64_t>(critic_targets_.size());
+    const int64_t k = p.size(0);
+    if (e == 1) return critic_targets_[0]->forward_masked(x, critic_targets_[0]->sample_masks(k, rngs_.dropout)).squeeze(-1);
+    torch::Tensor out = torch::empty({k, p.size(1)});
+    for (int64_t j = 0; j < std::min(e, k); ++j) {
+      const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+      const Mlp& net = critic_targets_[static_cast<size_t>(j)];
+      const torch::Tensor xj = x.index_select(0, idx);
+      const torch::Tensor q = net->options().dropout() > 0 ? net->forward_masked(xj, net->sample_masks(idx.size(0), rngs_.dropout))
+                                                            : net->forward(xj);
+      out.index_copy_(0, idx, q.squeeze(-1));
+    }
+    return out;
   };
   models_.value_mean = [this](const torch::Tensor& s) { return critic(s, policy(s)); };
 }
@@ -72,40 +88,74 @@ torch::Tensor DdpgAgent::policy(const torch::Tensor& states) const {
   return scale(actor_->forward(states));
 }
 
+torch::Tensor DdpgAgent::critic_mean(const std::vector<Mlp>& nets, const torch::Tensor& x) const {
+  if (nets.size() == 1) return nets[0]->forward(x);
+  torch::Tensor sum = nets[0]->forward(x);
+  for (size_t j = 1; j < nets.size(); ++j) sum = sum + nets[j]->forward(x);
+  return sum / static_cast<double>(nets.size());
+}
+
 torch::Tensor DdpgAgent::critic(const torch::Tensor& states, const torch::Tensor& actions) const {
   torch::NoGradGuard no_grad;
-  return critic_->forward(torch::cat({states, actions}, -1)).squeeze(-1);
+  return critic_mean(critics_, torch::cat({states, actions}, -1)).squeeze(-1);
 }
 
 torch::Tensor DdpgAgent::critic_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
-                                        const torch::Tensor& terminal) const {
+                                        const torch::Tensor& terminal, size_t member) const {
   torch::NoGradGuard no_grad;
   const torch::Tensor a2 = scale(actor_target_->forward(next_states));
-  const torch::Tensor q2 = critic_target_->forward(torch::cat({next_states, a2}, -1)).squeeze(-1);
+  const torch::Tensor q2 = critic_targets_.at(member)->forward(torch::cat({next_states, a2}, -1)).squeeze(-1);
   return rewards + config_.gamma * terminal.logical_not().to(torch::kFloat32) * q2;
 }
 
 double DdpgAgent::train_step(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
                              const torch::Tensor& next_states, const torch::Tensor& terminal) {
-  return train_step_on(states, actions, critic_targets(rewards, next_states, terminal));
+  std::vector<torch::Tensor> ys;
+  for (size_t j = 0; j < critics_.size(); ++j) ys.push_back(critic_targets(rewards, next_states, terminal, j));
+  return train_critics(states, actions, ys);
 }
 
 double DdpgAgent::train_step_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
-  const torch::Tensor q = critic_->forward_sampled(torch::cat({states, actions}, -1), rngs_.dropout).squeeze(-1);
-  const double critic_loss = optimize(*opt_critic_, torch::mse_loss(q, y));
-  // The actor follows the critic's deterministic mean; the critic's gradients from this loss
-  // are cleared by its own zero_grad before its next step.
-  const torch::Tensor qa = critic_->forward(torch::cat({states, scale(actor_->forward(states))}, -1));
+  return train_critics(states, actions, std::vector<torch::Tensor>(critics_.size(), y));
+}
+
+double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys) {
+  const torch::Tensor x = torch::cat({states, actions}, -1);
+  double critic_loss = 0.0;
+  for (size_t j = 0; j < critics_.size(); ++j) {
+    // An ensemble member's own with-replacement resample of the minibatch.
+    const torch::Tensor rows = critics_.size() > 1 && critic_spec_.bootstrap
+                                   ? torch::randint(x.size(0), {x.size(0)}, rngs_.dropout, torch::kLong)
+                                   : torch::Tensor();
+    const torch::Tensor xj = rows.defined() ? x.index_select(0, rows) : x;
+    const torch::Tensor yj = rows.defined() ? ys[j].index_select(0, rows) : ys[j];
+    const torch::Tensor q = critics_[j]->forward_sampled(xj, rngs_.dropout).squeeze(-1);
+    critic_loss += optimize(*opt_critics_[j], torch::mse_loss(q, yj));
+  }
+  // The actor follows the critics' deterministic mean; the critics' gradients from this loss
+  // are cleared by their own zero_grad before their next step.
+  const torch::Tensor qa = critic_mean(critics_, torch::cat({states, scale(actor_->forward(states))}, -1));
   optimize(*opt_actor_, -qa.mean());
   soft_update(*actor_target_, *actor_, config_.tau);
-  soft_update(*critic_target_, *critic_, config_.tau);
-  return critic_loss;
+  for (size_t j = 0; j < critics_.size(); ++j) soft_update(*critic_targets_[j], *critics_[j], config_.tau);
+  return critic_loss / static_cast<double>(critics_.size());
 }
 
 torch::Tensor DdpgAgent::value_samples(const torch::Tensor& states, int64_t k) {
   torch::NoGradGuard no_grad;
   const torch::Tensor x = torch::cat({states, policy(states)}, -1);
-  return critic_->forward_weight_samples(x, critic_->sample_masks(k, rngs_.dropout)).squeeze(-1);
+  const auto e = static_cast<int64_t>(critics_.size());
+  if (e == 1) return critics_[0]->forward_weight_samples(x, critics_[0]->sample_masks(k, rngs_.dropout)).squeeze(-1);
+  torch::Tensor out = torch::empty({k, states.size(0)});
+  for (int64_t j = 0; j < std::min(e, k); ++j) {
+    const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+    const Mlp& net = critics_[static_cast<size_t>(j)];
+    const torch::Tensor v = net->options().dropout() > 0
+                                ? net->forward_weight_samples(x, net->sample_masks(idx.size(0), rngs_.dropout)).squeeze(-1)
+                                : net->forward(x).squeeze(-1).unsqueeze(0).expand({idx.size(0), states.size(0)});
+    out.index_copy_(0, idx, v);
+  }
+  return out;
 }
 
 Action DdpgAgent::act(const Eigen::VectorXf& observation) {

@@ -48,6 +48,10 @@ struct DdpgConfig {
   int64_t capacity = 200000;
   /// Learning starts at max(learning_starts, batch) stored transitions. Default: 1000.
   int64_t learning_starts = 1000;
+  /// The critic's uncertainty source: "dropout" (one MC-dropout critic, default) or
+  /// "ensemble:e=5" (E critics, each with its own target network, trained on its own
+  /// with-replacement resample of each minibatch; the actor ascends the critics' mean).
+  std::string critic_uncertainty = "dropout";
   /// Strategy and K.
   RolloutOptions rollout;
   /// Throws std::invalid_argument naming the field and its value.
@@ -70,36 +74,46 @@ class DdpgAgent final : public Agent {
 
   /// The actor's action without noise: states [B, D] -> actions [B, A] inside the bounds.
   torch::Tensor policy(const torch::Tensor& states) const;
-  /// Critic without dropout: states [B, D], actions [B, A] -> [B].
+  /// Critic without dropout (the members' mean): states [B, D], actions [B, A] -> [B].
   torch::Tensor critic(const torch::Tensor& states, const torch::Tensor& actions) const;
-  /// Targets r + gamma * (1 - terminal) * Q_target(s', actor_target(s')) -> [N].
+  /// Targets r + gamma * (1 - terminal) * Q_target(s', actor_target(s')) of critic member
+  /// `member`'s target network -> [N].
   torch::Tensor critic_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
-                               const torch::Tensor& terminal) const;
+                               const torch::Tensor& terminal, size_t member = 0) const;
   /// One critic step toward critic_targets (dropout on), one actor step on -Q(s, actor(s)),
   /// then a soft update of both targets. Returns the critic loss.
   double train_step(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
                     const torch::Tensor& next_states, const torch::Tensor& terminal);
-  /// The same step with given critic targets y [N] (STEVE's).
+  /// The same step with given critic targets y [N] (STEVE's), shared by the critic members.
   double train_step_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
-  /// K MC-dropout samples of Q(s, actor(s)): states [B, D] -> [K, B].
+  /// K samples of Q(s, actor(s)): states [B, D] -> [K, B] (MC-dropout mask k, or critic k mod E).
   torch::Tensor value_samples(const torch::Tensor& states, int64_t k);
 
   const Mlp& actor() const { return actor_; }
   const Mlp& actor_target() const { return actor_target_; }
-  const Mlp& critic_net() const { return critic_; }
-  const Mlp& critic_target() const { return critic_target_; }
+  /// Critic member `member`'s online and target networks (one under MC dropout).
+  const Mlp& critic_net(size_t member = 0) const { return critics_.at(member); }
+  const Mlp& critic_target(size_t member = 0) const { return critic_targets_.at(member); }
+  int64_t critic_members() const { return static_cast<int64_t>(critics_.size()); }
   const Rollout& rollout() const { return *rollout_; }
   Rollout& rollout() { return *rollout_; }
 
  private:
   torch::Tensor scale(const torch::Tensor& raw) const;  // tanh(raw) into [low, high]
+  // Member j steps toward ys[j], then the actor step and the soft target updates.
+  double train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys);
   DdpgConfig config_;
   int64_t state_dim_, action_dim_;
   torch::Tensor low_, high_;
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;
-  Mlp actor_{nullptr}, actor_target_{nullptr}, critic_{nullptr}, critic_target_{nullptr};
-  std::unique_ptr<Adam> opt_actor_, opt_critic_;
+  // Sum over members of net_j(x) / E for the critics (E = 1: the one critic's output itself).
+  torch::Tensor critic_mean(const std::vector<Mlp>& nets, const torch::Tensor& x) const;
+  ValueSourceSpec critic_spec_;
+  Mlp actor_{nullptr}, actor_target_{nullptr};
+  std::vector<Mlp> critics_, critic_targets_;
+  std::unique_ptr<Adam> opt_actor_;
+  std::vector<std::unique_ptr<Adam>> opt_critics_;
   ReplayBuffer replay_;
   std::unique_ptr<Rollout> rollout_;
   RolloutModels models_;

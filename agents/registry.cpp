@@ -91,10 +91,7 @@ AgentRegistry& agent_registry() {
               d.rollout_samples = p.integer("rollout_samples", 1, 1 << 20);
               d.model.hidden = c.model_hidden;
               d.model.uncertainty = c.uncertainty;
-              if (value_source_spec(c.value_uncertainty).members != 1) {
-                throw std::invalid_argument("value uncertainty '" + c.value_uncertainty +
-                                            "' is invalid for agent ddpg; expected dropout (no critic ensemble yet)");
-              }
+              d.critic_uncertainty = c.value_uncertainty;
               d.rollout = c.rollout;
               return std::make_unique<DdpgAgent>(d, c.observation, c.actions, c.terminal, c.rngs);
             }});

@@ -30,7 +30,7 @@ struct AgentContext {
   std::string uncertainty = "dropout";
   /// Hidden width of f and r (ModelLearnerConfig's default, the paper's CartPole models: 8).
   int64_t model_hidden = ModelLearnerConfig{}.hidden;
-  /// V's or Q's uncertainty source label ("dropout", "ensemble:e=5"); DDPG takes dropout only.
+  /// V's, Q's or the critic's uncertainty source label ("dropout", "ensemble:e=5").
   std::string value_uncertainty = "dropout";
 };
 

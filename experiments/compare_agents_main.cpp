@@ -40,7 +40,7 @@ int compare_agents_main(int argc, char** argv) {
   app.add_option("--env", env_id, "default: CartPole-v1 for discrete-action agents, Pendulum-v1 for ddpg");
   app.add_option("--strategies", strategies_text, strategies_help())->capture_default_str();
   app.add_option("--value-uncertainty", value_uncertainty,
-                 "V's or Q's uncertainty source: dropout or ensemble[:e=5][:boot=1] (vlearning, dynaq)")
+                 "V's, Q's or the critic's uncertainty source: dropout or ensemble[:e=5][:boot=1]")
       ->capture_default_str();
   app.add_option("--uncertainty", uncertainty, "f's uncertainty source: dropout or ensemble[:e=5][:ts=inf|1]")
       ->capture_default_str();

@@ -71,17 +71,41 @@ TEST(Ddpg, ActionsStayInsideTheBoxAndValueSamplesHaveShapeKB) {
   EXPECT_EQ(agent->value_samples(torch::randn({6, 3}), 10).sizes(), torch::IntArrayRef({10, 6}));
 }
 
+TEST(Ddpg, ACriticEnsembleSamplesMemberKModEAndTheActorSeesTheMean) {
+  Pendulum env;
+  DdpgConfig c;
+  c.critic_uncertainty = "ensemble:e=3";
+  auto agent = make_ddpg("none", 2, env, c);
+  ASSERT_EQ(agent->critic_members(), 3);
+  for (size_t j = 0; j < 3; ++j) {
+    make_constant(agent->critic_net(j), static_cast<float>(j) * 2);
+    make_constant(agent->critic_target(j), 10.0f + static_cast<float>(j));
+  }
+  const torch::Tensor s = torch::randn({4, 3});
+  const torch::Tensor v = agent->value_samples(s, 6);
+  for (int64_t k = 0; k < 6; ++k) EXPECT_TRUE(torch::allclose(v[k], torch::full({4}, 2.0f * (k % 3)))) << k;
+  EXPECT_TRUE(torch::allclose(agent->critic(s, agent->policy(s)), torch::full({4}, 2.0f)));
+  const torch::Tensor y = agent->critic_targets(torch::zeros({1}), torch::zeros({1, 3}), torch::tensor({false}), 1);
+  EXPECT_NEAR(y[0].item<float>(), 0.99f * 11.0f, 1e-4);
+  DdpgConfig bad;
+  bad.critic_uncertainty = "ensemble:e=1";
+  EXPECT_THROW(bad.validate(), std::invalid_argument);
+}
+
 TEST(Ddpg, RunsEveryStrategyOnPendulumDeterministically) {
-  for (const std::string strategy : {"none", "fixed2", "adaptive", "steve:h=2"}) {
+  for (const std::string strategy : {"none", "fixed2", "adaptive", "steve:h=2", "adaptive|ensemble:e=2"}) {
     std::vector<double> returns[2];
     torch::Tensor weights[2];
     for (int run = 0; run < 2; ++run) {
       Pendulum env;
       DdpgConfig c;
+      // "rule|critic source": the critic ensemble under the paper's rule.
+      const size_t bar = strategy.find('|');
+      if (bar != std::string::npos) c.critic_uncertainty = strategy.substr(bar + 1);
       c.random_steps = 20;
       c.learning_starts = 20;
       c.batch = 16;
-      auto agent = make_ddpg(strategy, 4, env, c);
+      auto agent = make_ddpg(strategy.substr(0, bar), 4, env, c);
       for (const auto& m : train(env, *agent, LoopOptions().episodes(1).max_steps(60).env_seed(4)))
         returns[run].push_back(m.return_);
       weights[run] = agent->critic_net()->weight(1).clone();
