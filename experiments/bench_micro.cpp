@@ -151,6 +151,39 @@ BENCHMARK(BM_RolloutFixed5);
 void BM_RolloutAdaptive(benchmark::State& state) { rollout_bench(state, "adaptive", 0); }
 BENCHMARK(BM_RolloutAdaptive);
 
+// Every rule forced to the same work: all active rows roll exactly 5 steps (thresholds that never
+// fire, p = 0, a constant schedule), so the time per rollout compares the rules' own per-step
+// costs at one horizon. Rules that read the normalizer get one refresh first.
+void BM_RuleAtHorizon5(benchmark::State& state, const std::string& label) {
+  Fixture& f = fixture("adaptive");
+  ar::Rollout rollout(ar::RolloutOptions().strategy(label).particles(kParticles).max_horizon(5));
+  at::Generator g = ar::make_generator(3);
+  rollout.on_env_step(1, f.agent->replay(), f.agent->rollout_models(), g);
+  const torch::Tensor active = f.batch.terminated.logical_not();
+  int64_t stored = 0, depth = 0;
+  for (auto _ : state) {
+    const ar::RolloutResult r = rollout.run(f.batch.next_states, active, f.agent->rollout_models(), g);
+    stored += r.size();
+    if (r.expansion.defined()) depth += r.expansion.depth.sum().item<int64_t>();
+  }
+  // Transitions stored (M2AC stores fewer than it steps; steve stores none: its depth instead).
+  state.counters["stored_per_rollout"] = benchmark::Counter(static_cast<double>(stored), benchmark::Counter::kAvgIterations);
+  if (depth > 0) {
+    state.counters["depth_per_rollout"] = benchmark::Counter(static_cast<double>(depth), benchmark::Counter::kAvgIterations);
+  }
+}
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, fixed, std::string("fixed5"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, adaptive, std::string("adaptive:c=1e12"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, random_stop, std::string("random-stop:p=0"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, mbpo, std::string("mbpo:x0=0:x1=1:h0=5:h1=5"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, macura, std::string("macura:xi=1e12"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, m2ac, std::string("m2ac:h=5"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, infoprop, std::string("infoprop:budget=1e12"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, steve, std::string("steve:h=5"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, adaptive_running, std::string("adaptive:c=1e12:norm=running"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, adaptive_value_space, std::string("adaptive:c=1e12:norm=value-space"));
+BENCHMARK_CAPTURE(BM_RuleAtHorizon5, adaptive_rownoise, std::string("adaptive:c=1e12:norm=replay-rownoise"));
+
 void BM_LearnStep(benchmark::State& state, const std::string& label) {
   // One Algorithm 3 update (models, V on real data, rollout, V on simulated data).
   Fixture& f = fixture(label);
