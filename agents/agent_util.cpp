@@ -25,7 +25,12 @@ ConfigChecker& ConfigChecker::non_negative(const char* field, int64_t v) {
   return *this;
 }
 ConfigChecker& ConfigChecker::positive_real(const char* field, double v) {
-  if (!(v > 0)) fail(field, v, "a value > 0");
+  if (!(v > 0) || !std::isfinite(v)) fail(field, v, "a finite value > 0");
+  return *this;
+}
+ConfigChecker& ConfigChecker::learning_rate(const char* field, double v) {
+  // Adam steps move each parameter by about lr: above 1 a tanh network only saturates.
+  if (!(v > 0 && v <= 1)) fail(field, v, "a learning rate in (0, 1]");
   return *this;
 }
 ConfigChecker& ConfigChecker::probability(const char* field, double v) {
@@ -43,6 +48,38 @@ ConfigChecker& ConfigChecker::decay(const char* field, double v) {
 ConfigChecker& ConfigChecker::at_least(const char* field, int64_t v, int64_t min, const char* min_name) {
   if (v < min) fail(field, v, std::string(">= ") + min_name + " (" + std::to_string(min) + ")");
   return *this;
+}
+
+void check_finite(const torch::Tensor& t, const std::string& quantity) {
+  if (torch::isfinite(t).all().item<bool>()) return;
+  std::ostringstream os;
+  os << quantity << " are not finite (" << t.flatten().narrow(0, 0, std::min<int64_t>(t.numel(), 4)) .to(torch::kDouble).contiguous()
+     << "); the run diverged";
+  throw DivergenceError(quantity, os.str());
+}
+
+double MemoryEstimate::bytes() const {
+  const double f = 4.0;  // float32
+  double total = f * static_cast<double>(capacity) * (2.0 * state_dim + action_dim + 3.0);
+  for (const auto& [width, layers, copies] : nets) {
+    const double w = static_cast<double>(width), in = static_cast<double>(state_dim + action_dim + 1);
+    const double params = in * w + static_cast<double>(std::max<int64_t>(layers - 1, 0)) * w * w + 2.0 * w;
+    total += f * 4.0 * params * static_cast<double>(copies);
+    total += f * 2.0 * static_cast<double>(particles) * static_cast<double>(rows) * w * static_cast<double>(layers + 1);
+  }
+  return total;
+}
+
+void MemoryEstimate::check(const std::string& who, double limit_gib) const {
+  const double gib = bytes() / (1024.0 * 1024.0 * 1024.0);
+  if (gib <= limit_gib) return;
+  std::ostringstream os;
+  os.precision(3);
+  os << who << ": the configuration needs about " << gib << " GiB (K = " << particles << ", " << rows
+     << " rows per evaluation, replay capacity " << capacity << ", network widths";
+  for (const auto& n : nets) os << " " << n[0];
+  os << "); expected at most " << limit_gib << " GiB";
+  throw std::invalid_argument(os.str());
 }
 
 torch::Tensor observation_tensor(const Eigen::VectorXf& o) {

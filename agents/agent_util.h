@@ -13,7 +13,9 @@
 #include <Eigen/Core>
 #include <torch/types.h>
 
+#include <array>
 #include <functional>
+#include <vector>
 #include <string>
 
 namespace ar {
@@ -25,7 +27,8 @@ class ConfigChecker {
   explicit ConfigChecker(std::string owner) : owner_(std::move(owner)) {}
   ConfigChecker& positive(const char* field, int64_t v);                ///< v >= 1
   ConfigChecker& non_negative(const char* field, int64_t v);            ///< v >= 0
-  ConfigChecker& positive_real(const char* field, double v);            ///< v > 0
+  ConfigChecker& positive_real(const char* field, double v);            ///< v > 0 and finite
+  ConfigChecker& learning_rate(const char* field, double v);            ///< v in (0, 1]
   ConfigChecker& probability(const char* field, double v);              ///< v in [0, 1)
   ConfigChecker& unit(const char* field, double v);                     ///< v in [0, 1]
   ConfigChecker& decay(const char* field, double v);                    ///< v in (0, 1]
@@ -35,6 +38,29 @@ class ConfigChecker {
   template <typename T>
   [[noreturn]] void fail(const char* field, const T& v, const std::string& expected) const;
   std::string owner_;
+};
+
+/// Throws DivergenceError naming `quantity` when any element of `t` is not finite (a cheap check
+/// of an agent's outputs: Q values, actions).
+void check_finite(const torch::Tensor& t, const std::string& quantity);
+
+/// A rough upper estimate of the memory an agent's main tensors need, checked before anything
+/// is allocated so an oversized configuration fails at once with the estimate instead of
+/// swapping or dying later.
+struct MemoryEstimate {
+  int64_t state_dim = 0, action_dim = 0;  ///< D and the encoded action width
+  int64_t capacity = 0;                   ///< replay capacity
+  int64_t particles = 0;                  ///< K
+  int64_t rows = 0;                       ///< the largest batch of rows a step evaluates (B x actions)
+  /// (hidden width, hidden layers, copies) of each network kind; copies counts ensemble
+  /// members and target networks.
+  std::vector<std::array<int64_t, 3>> nets;
+  /// Replay (capacity x (2 D + A + 3) floats), parameters x 4 (values, gradients, two Adam
+  /// moments) and K x rows x width x (layers + 1) x 2 floats of activations, in bytes.
+  double bytes() const;
+  /// Throws std::invalid_argument "<who>: the configuration needs about X GiB ...; expected at
+  /// most `limit` GiB" when bytes() exceeds the limit (default 16 GiB).
+  void check(const std::string& who, double limit_gib = 16.0) const;
 };
 
 /// An observation [D] as a float32 tensor [1, D] (a copy).

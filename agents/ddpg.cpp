@@ -12,7 +12,7 @@ namespace ar {
 void DdpgConfig::validate() const {
   ConfigChecker c("DdpgConfig");
   c.positive("actor_hidden", actor_hidden).positive("critic_hidden", critic_hidden).positive("hidden_layers", hidden_layers);
-  c.probability("critic_dropout", critic_dropout).positive_real("actor_lr", actor_lr).positive_real("critic_lr", critic_lr);
+  c.probability("critic_dropout", critic_dropout).learning_rate("actor_lr", actor_lr).learning_rate("critic_lr", critic_lr);
   c.decay("tau", tau).unit("gamma", gamma).unit("exploration_noise", exploration_noise);
   c.non_negative("random_steps", random_steps).positive("batch", batch).positive("rollout_samples", rollout_samples);
   c.at_least("capacity", capacity, batch, "batch").positive("learning_starts", learning_starts);
@@ -31,6 +31,17 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
       rollout_(make_agent_rollout(config_.rollout, std::move(rollout))) {
   if (actions.is_discrete()) throw std::invalid_argument("DdpgAgent: the action space must be continuous");
   if (!terminal) throw std::invalid_argument("DdpgAgent: the termination function is not set");
+  {
+    const ValueSourceSpec q = value_source_spec(config_.critic_uncertainty);
+    const Params f = particle_dynamics_registry().params(config_.model.uncertainty);
+    const int64_t ef = f.name() == "ensemble" ? f.integer("e", 2, 64) : 1;
+    MemoryEstimate{obs.dim, actions.dim, config_.capacity, rollout_->options().particles_,
+                   std::max(config_.batch, config_.rollout_samples),
+                   {{config_.model.hidden, config_.model.hidden_layers, ef + 1},
+                    {config_.critic_hidden, config_.hidden_layers, 2 * q.members},
+                    {config_.actor_hidden, config_.hidden_layers, 2}}}
+        .check("DdpgAgent");
+  }
   low_ = torch::from_blob(const_cast<double*>(actions.low.data()), {action_dim_}, torch::kDouble).to(torch::kFloat32);
   high_ = torch::from_blob(const_cast<double*>(actions.high.data()), {action_dim_}, torch::kDouble).to(torch::kFloat32);
   model_ = std::make_unique<ModelLearner>(
@@ -51,8 +62,11 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
   }
   hard_update(*actor_target_, *actor_);
   for (size_t j = 0; j < critics_.size(); ++j) hard_update(*critic_targets_[j], *critics_[j]);
-  opt_actor_ = make_adam(*actor_, config_.actor_lr);
-  for (Mlp& net : critics_) opt_critics_.push_back(make_adam(*net, config_.critic_lr));
+  opt_actor_ = make_adam(*actor_, config_.actor_lr, "actor");
+  for (size_t j = 0; j < critics_.size(); ++j) {
+    opt_critics_.push_back(
+        make_adam(*critics_[j], config_.critic_lr, critics_.size() == 1 ? "critic" : "critic " + std::to_string(j)));
+  }
 
   models_ = model_->rollout_callbacks();
   models_.terminal = std::move(terminal);
@@ -164,7 +178,9 @@ Action DdpgAgent::act(const Eigen::VectorXf& observation) {
     a = low_ + (high_ - low_) * torch::rand({action_dim_}, rngs_.exploration);
   } else {
     const torch::Tensor noise = torch::randn({action_dim_}, rngs_.exploration) * config_.exploration_noise;
-    a = torch::max(torch::min(policy(observation_tensor(observation))[0] + noise * (high_ - low_) / 2, high_), low_);
+    const torch::Tensor mean = policy(observation_tensor(observation));
+    check_finite(mean, "actor actions");
+    a = torch::max(torch::min(mean[0] + noise * (high_ - low_) / 2, high_), low_);
   }
   const torch::Tensor ad = a.to(torch::kDouble).contiguous();
   return Action::continuous(Eigen::Map<const Eigen::VectorXd>(ad.data_ptr<double>(), action_dim_));

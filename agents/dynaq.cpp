@@ -14,7 +14,7 @@ namespace ar {
 void DynaQConfig::validate() const {
   ConfigChecker c("DynaQConfig");
   c.positive("q_hidden", q_hidden).positive("q_hidden_layers", q_hidden_layers).probability("q_dropout", q_dropout);
-  c.positive_real("q_lr", q_lr).positive("batch", batch).positive("rollout_samples", rollout_samples);
+  c.learning_rate("q_lr", q_lr).positive("batch", batch).positive("rollout_samples", rollout_samples);
   c.unit("gamma", gamma).unit("eps_start", eps_start).unit("eps_end", eps_end).decay("eps_decay", eps_decay);
   c.at_least("capacity", capacity, batch, "batch").positive("learning_starts", learning_starts);
   c.positive("target_update_every", target_update_every);
@@ -34,6 +34,15 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
   if (!actions.is_discrete()) throw std::invalid_argument("DynaQAgent: the action space must be discrete");
   if (!terminal) throw std::invalid_argument("DynaQAgent: the termination function is not set");
   const int64_t n = n_actions_;
+  {
+    const ValueSourceSpec q = value_source_spec(config_.q_uncertainty);
+    const Params f = particle_dynamics_registry().params(config_.model.uncertainty);
+    const int64_t ef = f.name() == "ensemble" ? f.integer("e", 2, 64) : 1;
+    MemoryEstimate{obs.dim, n, config_.capacity, rollout_->options().particles_,
+                   std::max(config_.batch, config_.rollout_samples),
+                   {{config_.model.hidden, config_.model.hidden_layers, ef + 1}, {config_.q_hidden, config_.q_hidden_layers, 2 * q.members}}}
+        .check("DynaQAgent");
+  }
   model_ = std::make_unique<ModelLearner>(
       config_.model, state_dim_, n, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init);
   q_spec_ = value_source_spec(config_.q_uncertainty);
@@ -45,7 +54,7 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
     qs_.emplace_back(qo, rngs_.model_init);
     q_targets_.emplace_back(qo, rngs_.model_init);
     hard_update(*q_targets_.back(), *qs_.back());
-    opts_.push_back(make_adam(*qs_.back(), config_.q_lr));
+    opts_.push_back(make_adam(*qs_.back(), config_.q_lr, q_spec_.members == 1 ? "Q" : "Q " + std::to_string(j)));
   }
 
   models_ = model_->rollout_callbacks();
@@ -102,7 +111,9 @@ torch::Tensor DynaQAgent::value_samples(const torch::Tensor& states, int64_t k) 
 
 Action DynaQAgent::act(const Eigen::VectorXf& observation) {
   if (uniform01(rngs_.exploration) < epsilon_) return Action::discrete(uniform_int(rngs_.exploration, n_actions_));
-  return Action::discrete(q_values(observation_tensor(observation)).argmax(1).item<int64_t>());
+  const torch::Tensor q = q_values(observation_tensor(observation));
+  check_finite(q, "Q values");
+  return Action::discrete(q.argmax(1).item<int64_t>());
 }
 
 void DynaQAgent::observe(const Transition& t) {

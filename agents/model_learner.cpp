@@ -18,7 +18,7 @@ void ModelLearnerConfig::validate() const {
   if (hidden < 1) fail("hidden", hidden, ">= 1");
   if (hidden_layers < 1) fail("hidden_layers", hidden_layers, ">= 1");
   if (!(dropout >= 0 && dropout < 1)) fail("dropout", dropout, "a value in [0, 1)");
-  if (!(lr > 0)) fail("lr", lr, "a value > 0");
+  if (!(lr > 0 && lr <= 1)) fail("lr", lr, "a learning rate in (0, 1]");
   if (refit_every < 0) fail("refit_every", refit_every, ">= 0");
   canonical_uncertainty(uncertainty);
 }
@@ -38,7 +38,7 @@ ModelLearner::ModelLearner(ModelLearnerConfig config, int64_t state_dim, int64_t
   r_ = RewardModel(
       RewardModelOptions(state_dim, action_dim).hidden(config_.hidden).hidden_layers(config_.hidden_layers).lr(config_.lr),
       init_gen);
-  opt_r_ = make_adam(*r_, config_.lr);
+  opt_r_ = make_adam(*r_, config_.lr, "r");
 }
 
 void ModelLearner::maybe_refit(int64_t env_step, const ReplayBuffer& replay) {

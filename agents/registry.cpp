@@ -25,7 +25,7 @@ AgentRegistry& agent_registry() {
              {"terminal_aware_q", "1", "1: E[V(s')] zeroed at predicted-terminal s' in Q; 0: not (the paper's Q)"}},
             [](const Params& p, const AgentContext& c) -> Ptr {
               VLearningConfig v;
-              v.lr = p.real("lr", 1e-12, 10);
+              v.lr = p.real("lr", 1e-12, 1);
               v.gamma = p.real("gamma", 0, 1);
               v.batch = p.integer("batch", 1, 1 << 20);
               v.rollout_samples = p.integer("rollout_samples", 1, 1 << 20);
@@ -52,8 +52,8 @@ AgentRegistry& agent_registry() {
             [](const Params& p, const AgentContext& c) -> Ptr {
               DynaQConfig d;
               d.q_hidden = p.integer("q_hidden", 1, 1 << 16);
-              d.q_lr = p.real("q_lr", 1e-12, 10);
-              d.model.lr = p.real("model_lr", 1e-12, 10);
+              d.q_lr = p.real("q_lr", 1e-12, 1);
+              d.model.lr = p.real("model_lr", 1e-12, 1);
               d.gamma = p.real("gamma", 0, 1);
               d.batch = p.integer("batch", 1, 1 << 20);
               d.rollout_samples = p.integer("rollout_samples", 1, 1 << 20);
@@ -80,9 +80,9 @@ AgentRegistry& agent_registry() {
              {"rollout_samples", "64", "N_rollout simulated transitions per step"}},
             [](const Params& p, const AgentContext& c) -> Ptr {
               DdpgConfig d;
-              d.actor_lr = p.real("actor_lr", 1e-12, 10);
-              d.critic_lr = p.real("critic_lr", 1e-12, 10);
-              d.model.lr = p.real("model_lr", 1e-12, 10);
+              d.actor_lr = p.real("actor_lr", 1e-12, 1);
+              d.critic_lr = p.real("critic_lr", 1e-12, 1);
+              d.model.lr = p.real("model_lr", 1e-12, 1);
               d.gamma = p.real("gamma", 0, 1);
               d.tau = p.real("tau", 1e-12, 1);
               d.exploration_noise = p.real("noise", 0, 1);

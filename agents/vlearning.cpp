@@ -14,7 +14,7 @@ namespace ar {
 void VLearningConfig::validate() const {
   ConfigChecker c("VLearningConfig");
   c.positive("model_hidden", model_hidden).positive("value_hidden", value_hidden).positive("hidden_layers", hidden_layers);
-  c.probability("dropout", dropout).positive_real("lr", lr).positive("batch", batch);
+  c.probability("dropout", dropout).learning_rate("lr", lr).positive("batch", batch);
   c.positive("rollout_samples", rollout_samples).unit("gamma", gamma).unit("eps_start", eps_start);
   c.unit("eps_end", eps_end).decay("eps_decay", eps_decay).at_least("capacity", capacity, batch, "batch");
   c.positive("learning_starts", learning_starts).non_negative("refit_dynamics_every", refit_dynamics_every);
@@ -37,6 +37,14 @@ VLearningAgent::VLearningAgent(VLearningConfig config, const ObservationSpace& o
   }
   if (!terminal_) throw std::invalid_argument("VLearningAgent: the termination function is not set");
   const VLearningConfig& c = config_;
+  const int64_t k = rollout_->options().particles_;
+  // Members of the built-in ensembles (a user's own source counts as one network).
+  const auto members = [](const Params& p) { return p.name() == "ensemble" ? p.integer("e", 2, 64) : int64_t{1}; };
+  const int64_t ef = members(particle_dynamics_registry().params(c.uncertainty));
+  const int64_t ev = members(value_uncertainty_registry().params(c.value_uncertainty));
+  MemoryEstimate{obs.dim, actions.n, c.capacity, k, std::max(c.batch, c.rollout_samples) * actions.n,
+                 {{c.model_hidden, c.hidden_layers, ef + 1}, {c.value_hidden, c.hidden_layers, ev}}}
+      .check("VLearningAgent");
   ModelLearnerConfig mc;
   mc.hidden = c.model_hidden;
   mc.hidden_layers = c.hidden_layers;
@@ -86,7 +94,9 @@ torch::Tensor VLearningAgent::greedy(const torch::Tensor& states) { return q_val
 
 Action VLearningAgent::act(const Eigen::VectorXf& observation) {
   if (uniform01(rngs_.exploration) < epsilon_) return Action::discrete(uniform_int(rngs_.exploration, n_actions_));
-  return Action::discrete(greedy(observation_tensor(observation)).item<int64_t>());
+  const torch::Tensor q = q_values(observation_tensor(observation));
+  check_finite(q, "Q values");
+  return Action::discrete(q.argmax(1).item<int64_t>());
 }
 
 void VLearningAgent::observe(const Transition& t) {

@@ -9,7 +9,8 @@ add_library(ar_envs_core STATIC
   env.cpp
   cartpole.cpp
   classic.cpp
-  registry.cpp)
+  registry.cpp
+  replay_input.cpp)
 add_library(ar::envs_core ALIAS ar_envs_core)
 target_include_directories(ar_envs_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
 target_link_libraries(ar_envs_core PUBLIC Eigen3::Eigen)

@@ -38,7 +38,7 @@ class TutorialAgent final : public ar::Agent {
         rngs_.model_init);
     // [3] The agent's own network: Q(s, .) with MC dropout.
     q_ = ar::Mlp(ar::MlpOptions(d, n).hidden(64).dropout(0.05), rngs_.model_init);
-    opt_ = ar::make_adam(*q_, 1e-3);
+    opt_ = ar::make_adam(*q_, 1e-3, "Q");
     // [4] Plug into the shared rollout: the model callbacks, plus this agent's policy and value
     //     uncertainty (K MC-dropout samples of max_a Q), plus the env's termination function.
     callbacks_ = model_->rollout_callbacks();
@@ -109,18 +109,23 @@ class TutorialAgent final : public ar::Agent {
 int main(int argc, char** argv) {
   CLI::App app{"The tutorial agent of docs/writing-an-agent.md."};
   std::string strategy = "fixed2", env_id = "CartPole-v1";
-  int64_t episodes = 20;
-  uint64_t seed = 0;
+  int64_t episodes = 20, seed = 0;
   app.add_option("--strategy", strategy, "a rollout strategy label (docs/rollout-rules.md)")->capture_default_str();
   app.add_option("--env", env_id, "a discrete-action env")->capture_default_str();
-  app.add_option("--episodes", episodes, "episodes")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--seed", seed, "seed")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  app.add_option("--episodes", episodes, "episodes")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{1000000}));
+  app.add_option("--seed", seed, "seed")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help exits 0; every bad flag exits 2, like the project's mains.
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   try {
     ar::configure_threads(1);
     std::unique_ptr<ar::Env> env = ar::make_env(env_id);
-    TutorialAgent agent(*env, ar::rollout_options_from_label(strategy), seed);
-    for (const ar::EpisodeMetrics& m : ar::train(*env, agent, ar::LoopOptions().episodes(episodes).env_seed(seed))) {
+    TutorialAgent agent(*env, ar::rollout_options_from_label(strategy), static_cast<uint64_t>(seed));
+    for (const ar::EpisodeMetrics& m :
+         ar::train(*env, agent, ar::LoopOptions().episodes(episodes).env_seed(static_cast<uint64_t>(seed)))) {
       std::printf("episode %lld return %.0f horizon %.2f\n", static_cast<long long>(m.episode), m.return_,
                   m.mean_horizon);
     }

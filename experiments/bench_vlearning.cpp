@@ -26,8 +26,7 @@
 int main(int argc, char** argv) {
   CLI::App app{"Speed of V-learning with one rollout strategy: prints one JSON line."};
   std::string strategy = "fixed", env_id = "CartPole-v1", log_level = "warn";
-  int64_t horizon = 5, steps = 1500, threads = 1;
-  uint64_t seed = 0;
+  int64_t horizon = 5, steps = 1500, threads = 1, seed = 0;
   // The peer's hyperparameters; refit_dynamics_every 0 because the peer's f sees raw states.
   ar::VLearningConfig c;
   c.refit_dynamics_every = 0;
@@ -36,10 +35,12 @@ int main(int argc, char** argv) {
   app.add_option("--strategy", strategy, "fixed (with --horizon), or any strategy label (fixed5, adaptive, mbpo:h1=5, ...; --list-rules)")
       ->capture_default_str();
   app.add_option("--horizon", horizon, "H of --strategy fixed")->capture_default_str();
-  app.add_option("--steps", steps, "environment steps to run")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--seed", seed, "run seed")->capture_default_str();
+  app.add_option("--steps", steps, "environment steps to run")->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{1000000000}));
+  app.add_option("--seed", seed, "run seed")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
   app.add_option("--env", env_id, "environment id")->capture_default_str();
-  app.add_option("--threads", threads, "torch intra-op threads")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--threads", threads, "torch intra-op threads")->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{256}));
   ar::add_vlearning_flags(app, c, rf, "env steps between refits of f's normalizers (0: never, as the peer)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
   if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
@@ -55,7 +56,7 @@ int main(int argc, char** argv) {
     c.validate();
     const std::string canonical_env = ar::canonical_env_id(env_id);
     std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
-    const ar::RunRngs rngs(seed);
+    const ar::RunRngs rngs(static_cast<uint64_t>(seed));
     ar::VLearningAgent agent(c, env->observation_space(), env->action_space(), ar::termination_fn(canonical_env), rngs);
 
     ar::mlp_flop_counter() = 0;

@@ -80,9 +80,7 @@ int compare_agents_main(int argc, char** argv) {
     }
     if (out.empty()) out = "runs/compare_" + agent_name + "_" + env;
     check_plain_path(out, "--out");
-    if (!no_plots && !std::filesystem::exists(plot_script)) {
-      throw std::invalid_argument("--plot-script '" + plot_script + "' does not exist; pass it or --no-plots");
-    }
+    if (!no_plots) check_plot_prerequisites(plot_script, "--plot-script");
     const std::string uncertainty_label = canonical_uncertainty(uncertainty);
     const std::string value_label = canonical_value_uncertainty(value_uncertainty);
     const std::vector<std::string> strategies = parse_strategy_list(strategies_text);
@@ -134,6 +132,10 @@ int compare_agents_main(int argc, char** argv) {
     if (!no_plots) {
       run_gnuplot(plot_script, out);
       spdlog::info("wrote {}/returns.png and {}/horizons.png", out, out);
+    }
+    if (const std::string failed = failed_runs_report(records); !failed.empty()) {
+      spdlog::error("some runs diverged (their folders hold a FAILED marker):\n{}", failed);
+      return 1;
     }
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());

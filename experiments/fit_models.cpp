@@ -22,13 +22,13 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"Fits the paper's dynamics and reward models to random CartPole data."};
-  uint64_t seed = 0;
+  int64_t seed = 0;
   int64_t episodes = 100, steps = 2000, batch = 32, particles = 10;
   std::string env_id = "CartPole-v1", out = "runs/fit_models", log_level = "info";
-  app.add_option("--seed", seed, "experiment seed")->capture_default_str();
+  app.add_option("--seed", seed, "experiment seed")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
   app.add_option("--env", env_id, "environment id")->capture_default_str();
-  app.add_option("--episodes", episodes, "random-policy episodes to collect")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--steps", steps, "gradient steps on f and r")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--episodes", episodes, "random-policy episodes to collect")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{100000000}));
+  app.add_option("--steps", steps, "gradient steps on f and r")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{100000000}));
   app.add_option("--batch", batch, "minibatch size N")->capture_default_str()->check(CLI::Range(int64_t{2}, int64_t{1} << 20));
   app.add_option("--particles", particles, "K MC-dropout samples")->capture_default_str()->check(CLI::Range(int64_t{2}, int64_t{1} << 20));
   app.add_option("--out", out, "output folder")->capture_default_str();
@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   try {
     ar::configure_logging(log_level);
     ar::configure_threads(1);
-    ar::RunRngs rngs(seed);
+    ar::RunRngs rngs(static_cast<uint64_t>(seed));
     std::unique_ptr<ar::Env> env = ar::make_env(env_id);
     const int64_t d = env->observation_space().dim, n_actions = env->action_space().n;
     if (!env->action_space().is_discrete()) throw std::invalid_argument("fit_models: --env " + env_id + " must have discrete actions");

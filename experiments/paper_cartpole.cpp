@@ -41,12 +41,15 @@ int main(int argc, char** argv) {
   ar::RolloutFlags rf(c.rollout);
 
   app.add_option("--strategies", strategies_text, ar::strategies_help())->capture_default_str();
-  app.add_option("--seeds", seeds, "seeds per strategy (paper: 20)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--seeds", seeds, "seeds per strategy (paper: 20)")->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{1000000}));
   app.add_option("--first-seed", first_seed, "seeds are first-seed .. first-seed + seeds - 1")->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
-  app.add_option("--episodes", episodes, "episodes per run (paper: 200)")->capture_default_str()->check(CLI::PositiveNumber);
+      ->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
+  app.add_option("--episodes", episodes, "episodes per run (paper: 200)")->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{10000000}));
   app.add_option("--env", env_id, "CartPole-v0 (200-step limit, the paper's era) or CartPole-v1 (500)")->capture_default_str();
-  app.add_option("--jobs", jobs, "runs in parallel, one torch thread each")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--jobs", jobs, "runs in parallel, one torch thread each")->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{256}));
   app.add_option("--out", out, "output folder")->capture_default_str();
   ar::add_vlearning_flags(app, c, rf, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
   app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
@@ -65,16 +68,16 @@ int main(int argc, char** argv) {
       v.validate();
       return v;
     };
-    for (const std::string& s : strategies) config_for(s);
     const std::string canonical_env = ar::canonical_env_id(env_id);
-    ar::check_plain_path(out, "--out");
-    if (!no_plots) {
-      ar::check_plain_path(plot_script, "--plot-script");
-      if (plot_script.empty() || !std::filesystem::exists(plot_script)) {
-        throw std::invalid_argument("--plot-script '" + plot_script +
-                                    "' does not exist; pass the path of experiments/plot_paper_cartpole.gp or --no-plots");
-      }
+    // Every strategy's agent built once on the env: incompatible envs (continuous actions) and
+    // configurations too large for memory fail here, before the folder is touched.
+    for (const std::string& s : strategies) {
+      std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
+      ar::VLearningAgent(config_for(s), env->observation_space(), env->action_space(), ar::termination_fn(canonical_env),
+                         ar::RunRngs(0));
     }
+    ar::check_plain_path(out, "--out");
+    if (!no_plots) ar::check_plot_prerequisites(plot_script, "--plot-script");
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + canonical_env + ", K = " + std::to_string(rf.particles) +
                               ", N = " + std::to_string(c.batch) + ", N_rollout = " + std::to_string(c.rollout_samples) +
@@ -126,6 +129,10 @@ int main(int argc, char** argv) {
     if (!no_plots) {
       ar::run_gnuplot(plot_script, out);
       spdlog::info("wrote {}/fig1_left.png, fig1_right.png, fig2.png", out);
+    }
+    if (const std::string failed = ar::failed_runs_report(records); !failed.empty()) {
+      spdlog::error("some runs diverged (their folders hold a FAILED marker):\n{}", failed);
+      return 1;
     }
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());

@@ -4,6 +4,8 @@
 # 7 horizon_mean, 8 horizon_ci95, 9 model_error_mean, 10 model_error_ci95,
 # 11 value_error_mean, 12 value_error_ci95. Bands are 95% CIs across seeds.
 if (!exists("dir")) dir = "runs/paper_cartpole"
+# Figures go to outdir (the mains pass a temporary folder and rename the PNGs into dir).
+if (!exists("outdir")) outdir = dir
 data = dir . "/aggregate.csv"
 set datafile separator ","
 set datafile missing "nan"
@@ -24,7 +26,7 @@ hasv(s) = system("awk -F, '$1 == \"" . s . "\" && $7 != \"nan\"' " . data . " | 
 band_and_line(s, color) = sprintf("'%s' every ::1 using 2:(lo('%s',4,5)):(hi('%s',4,5)) with filledcurves lc rgb '%s' notitle, '%s' every ::1 using 2:(pick('%s',4)) with lines lw 2 lc rgb '%s' title '%s'", data, s, s, color, data, s, color, s)
 
 # Figure 1 left: no rollout vs adaptive (normalized and not) vs fixed 1.
-set output dir . "/fig1_left.png"
+set output outdir . "/fig1_left.png"
 set title "Average return: no rollout vs adaptive vs fixed 1 step"
 set ylabel "return"
 # CartPole returns lie in [0, limit]; with few seeds the t-based bands reach far beyond.
@@ -37,7 +39,7 @@ do for [p in "none:#000000 adaptive:#d62728 adaptive-unnorm:#9467bd fixed1:#1f77
 if (strlen(cmd)) { eval("plot " . cmd) }
 
 # Figure 1 right: no rollout vs fixed H = 1, 3, 5, 10.
-set output dir . "/fig1_right.png"
+set output outdir . "/fig1_right.png"
 set title "Average return: no rollout vs fixed H"
 set yrange [0:*]
 cmd = ""
@@ -48,7 +50,7 @@ do for [p in "none:#000000 fixed1:#1f77b4 fixed3:#2ca02c fixed5:#ff7f0e fixed10:
 if (strlen(cmd)) { eval("plot " . cmd) }
 
 # Figure 2: horizon (top) and error estimates (bottom), normalized (left) and raw (right).
-set output dir . "/fig2.png"
+set output outdir . "/fig2.png"
 set terminal pngcairo size 1200,800 enhanced font "sans,11"
 set multiplot layout 2,2
 do for [s in "adaptive adaptive-unnorm"] {

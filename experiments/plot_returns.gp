@@ -2,6 +2,8 @@
 #   gnuplot -e "dir='runs/compare_dynaq_CartPole-v1'" experiments/plot_returns.gp
 # Bands are 95% CIs across seeds. Strategies are read from the file.
 if (!exists("dir")) dir = "runs/compare"
+# Figures go to outdir (the mains pass a temporary folder and rename the PNGs into dir).
+if (!exists("outdir")) outdir = dir
 data = dir . "/aggregate.csv"
 set datafile separator ","
 set datafile missing "nan"
@@ -15,7 +17,7 @@ pick(s, c) = (strcol(1) eq s) ? column(c) : NaN
 lo(s, c, w) = (strcol(1) eq s) ? column(c) - (valid(w) ? column(w) : 0) : NaN
 hi(s, c, w) = (strcol(1) eq s) ? column(c) + (valid(w) ? column(w) : 0) : NaN
 
-set output dir . "/returns.png"
+set output outdir . "/returns.png"
 set title "Average return per strategy"
 set ylabel "return"
 plot for [i=1:words(strategies)] data every ::1 using 2:(lo(word(strategies,i),4,5)):(hi(word(strategies,i),4,5)) \
@@ -25,7 +27,7 @@ plot for [i=1:words(strategies)] data every ::1 using 2:(lo(word(strategies,i),4
 
 # Horizons exist only once learning has started; gnuplot refuses a plot with no valid point.
 valid_horizons = system("awk -F, 'NR > 1 && $7 != \"nan\"' " . data . " | wc -l") + 0
-set output dir . "/horizons.png"
+set output outdir . "/horizons.png"
 set title "Mean rollout horizon per strategy"
 set ylabel "horizon"
 set key top right

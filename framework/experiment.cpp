@@ -2,6 +2,11 @@
 
 #include "framework/io.h"
 #include "framework/rollout.h"
+#include "models/training.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
 
 #include <spdlog/spdlog.h>
 
@@ -11,6 +16,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdlib>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -102,6 +108,28 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
   return out;
 }
 
+void validate_episodes(const std::vector<EpisodeMetrics>& episodes, const std::string& path) {
+  for (size_t i = 0; i < episodes.size(); ++i) {
+    const EpisodeMetrics& m = episodes[i];
+    std::string problem;
+    if (m.episode != static_cast<int64_t>(i)) {
+      problem = "episode id " + std::to_string(m.episode) + " where " + std::to_string(i) + " was expected";
+    } else if (!std::isfinite(m.return_)) {
+      problem = "a non-finite return";
+    } else if (m.length < 0) {
+      problem = "length " + std::to_string(m.length);
+    }
+    if (!problem.empty()) {
+      throw std::runtime_error("'" + path + "' line " + std::to_string(i + 2) + " has " + problem +
+                               "; expected episodes 0..n-1 once each with finite returns");
+    }
+  }
+}
+
+std::string run_failure_path(const std::string& out, const RunSpec& spec) {
+  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "FAILED").string();
+}
+
 std::string run_csv_path(const std::string& out, const RunSpec& spec) {
   return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "episodes.csv").string();
 }
@@ -121,11 +149,20 @@ double t_quantile_975(int64_t df) {
 
 MeanCi mean_ci(const std::vector<double>& values) {
   MeanCi r;
-  double sum = 0;
+  double sum = 0, infinite = 0;
+  bool any_infinite = false;
   for (double v : values) {
-    if (std::isfinite(v)) sum += v, ++r.n;
+    if (std::isnan(v)) continue;
+    ++r.n;
+    if (std::isinf(v)) {
+      infinite += v;  // inf + -inf = NaN: both signs give NaN
+      any_infinite = true;
+    } else {
+      sum += v;
+    }
   }
   if (r.n == 0) return MeanCi{std::nan(""), std::nan(""), 0};
+  if (any_infinite) return MeanCi{infinite, std::nan(""), r.n};
   r.mean = sum / static_cast<double>(r.n);
   if (r.n < 2) {
     r.ci95 = std::nan("");
@@ -196,8 +233,9 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
   for (const std::string& s : strategies) {
     std::vector<double> all, last, horizon, sps;
     double wall = 0;
-    int64_t n = 0;
+    int64_t n = 0, failed = 0;
     for (const RunRecord& r : runs) {
+      if (r.spec.strategy == s && r.failed()) ++failed;
       if (r.spec.strategy != s || r.episodes.empty()) continue;
       ++n;
       const size_t e = r.episodes.size();
@@ -218,15 +256,17 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
       sps.push_back(secs > 0 ? steps / secs : std::nan(""));
       wall += secs;
     }
-    if (n == 0) continue;
+    if (n == 0 && failed == 0) continue;
     const MeanCi a = mean_ci(all), l = mean_ci(last), h = mean_ci(horizon);
-    md += "| " + s + " | " + std::to_string(n) + " | " + fmt(a.mean, 1) + " ± " + fmt(a.ci95, 1) + " | " +
+    md += "| " + s + " | " + std::to_string(n) + (failed ? " + " + std::to_string(failed) + " failed" : "") + " | " + fmt(a.mean, 1) + " ± " + fmt(a.ci95, 1) + " | " +
           fmt(l.mean, 1) + " ± " + fmt(l.ci95, 1) + " | " + fmt(h.mean, 2) + " | " + fmt(median(sps), 1) + " | " +
           fmt(wall, 0) + " |\n";
   }
   md += "\n± is the 95% confidence interval across seeds (Student t). Mean horizon: simulated transitions kept per "
         "start state, averaged over learning steps. env steps/s: median over runs, learning included. run s: seconds "
         "summed over the strategy's runs (compute time, not wall time of the parallel experiment).\n";
+  const std::string failures = failed_runs_report(runs);
+  if (!failures.empty()) md += "\n**Failed runs** (diverged; not in the means above):\n\n" + failures;
   return md;
 }
 
@@ -250,8 +290,52 @@ void check_plain_path(const std::string& path, const std::string& what) {
   }
 }
 
+namespace {
+// Removes what write_file_atomic leaves when killed between write and rename.
+void remove_stale_temporaries(const std::filesystem::path& out) {
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(out, ec); !ec && it != std::filesystem::end(it);
+       it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (it->is_regular_file(ec) && name.find(".tmp.") != std::string::npos) {
+      spdlog::warn("removing {}, left by an interrupted write", it->path().string());
+      std::filesystem::remove(it->path(), ec);
+    }
+  }
+}
+}  // namespace
+
 void claim_output_folder(const std::string& out, const std::string& config_text) {
+  if (out.empty()) throw std::invalid_argument("--out '' is invalid; expected a folder path");
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec || !std::filesystem::is_directory(out)) {
+    throw std::invalid_argument("--out '" + out + "' cannot be created as a folder" + (ec ? ": " + ec.message() : ""));
+  }
+  // One invocation per folder: the lock lives as long as this process (the descriptor is never
+  // closed), and the OS drops it when the process ends however it ends.
+  const std::string lock_path = (std::filesystem::path(out) / ".lock").string();
+  static std::mutex lock_mu;
+  static std::map<std::string, int> held;
+  {
+    std::lock_guard<std::mutex> guard(lock_mu);
+    const std::string key = std::filesystem::weakly_canonical(out).string();
+    if (held.count(key) == 0) {
+      const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+      if (fd < 0) {
+        throw std::invalid_argument("--out '" + out + "' is not writable (cannot create " + lock_path +
+                                    "): " + std::strerror(errno));
+      }
+      if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+        ::close(fd);
+        throw std::invalid_argument("--out '" + out + "' is in use by another invocation (" + lock_path +
+                                    " is locked); wait for it to finish or choose another --out");
+      }
+      held[key] = fd;
+    }
+  }
   const std::string path = (std::filesystem::path(out) / "config.txt").string();
+  remove_stale_temporaries(out);
   if (std::filesystem::exists(path)) {
     std::ifstream in(path);
     std::stringstream ss;
@@ -273,11 +357,40 @@ std::string write_comparison_outputs(const std::vector<RunRecord>& records, cons
   return summary;
 }
 
+void check_plot_prerequisites(const std::string& script, const std::string& what) {
+  check_plain_path(script, what);
+  if (script.empty() || !std::filesystem::is_regular_file(script) || ::access(script.c_str(), R_OK) != 0) {
+    throw std::invalid_argument(what + " '" + script + "' is not a readable file; pass the gnuplot script or --no-plots");
+  }
+  if (std::system("command -v gnuplot > /dev/null 2>&1") != 0) {
+    throw std::invalid_argument("gnuplot is not on PATH; install it (scripts/deps.sh) or pass --no-plots");
+  }
+}
+
 void run_gnuplot(const std::string& script, const std::string& out) {
   check_plain_path(script, "plot script");
   check_plain_path(out, "--out");
-  const std::string cmd = "gnuplot -e \"dir='" + out + "'\" '" + script + "'";
-  if (std::system(cmd.c_str()) != 0) throw std::runtime_error("plotting failed: " + cmd);
+  const std::filesystem::path tmp = std::filesystem::path(out) / ".plots.tmp";
+  std::filesystem::remove_all(tmp);
+  std::filesystem::create_directories(tmp);
+  const std::string cmd = "gnuplot -e \"dir='" + out + "'; outdir='" + tmp.string() + "'\" '" + script + "'";
+  if (std::system(cmd.c_str()) != 0) {
+    std::filesystem::remove_all(tmp);
+    throw std::runtime_error("plotting failed: " + cmd);
+  }
+  // Each figure appears whole or not at all.
+  for (const auto& f : std::filesystem::directory_iterator(tmp)) {
+    std::filesystem::rename(f.path(), std::filesystem::path(out) / f.path().filename());
+  }
+  std::filesystem::remove_all(tmp);
+}
+
+std::string failed_runs_report(const std::vector<RunRecord>& records) {
+  std::string text;
+  for (const RunRecord& r : records) {
+    if (r.failed()) text += "- " + r.spec.strategy + " seed " + std::to_string(r.spec.seed) + ": " + r.failure + "\n";
+  }
+  return text;
 }
 
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
@@ -290,14 +403,31 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
   for (size_t i = 0; i < specs.size(); ++i) {
     records[i].spec = specs[i];
     const std::string path = run_csv_path(options.out, specs[i]);
+    const std::string marker = run_failure_path(options.out, specs[i]);
+    if (std::filesystem::exists(marker) && !std::filesystem::exists(path)) {
+      std::ifstream in(marker);
+      std::stringstream ss;
+      ss << in.rdbuf();
+      records[i].failure = ss.str().empty() ? "diverged (empty FAILED marker)" : ss.str();
+      if (records[i].failure.back() == '\n') records[i].failure.pop_back();
+      records[i].resumed = true;
+      spdlog::warn("{} seed {} failed in an earlier invocation ({}); delete {} to run it again", specs[i].strategy,
+                   specs[i].seed, records[i].failure, marker);
+      continue;
+    }
     if (std::filesystem::exists(path)) {
-      std::vector<EpisodeMetrics> done = read_episodes_csv(path);
-      if (static_cast<int64_t>(done.size()) == options.episodes) {
-        records[i].episodes = std::move(done);
-        records[i].resumed = true;
-        continue;
+      try {
+        std::vector<EpisodeMetrics> done = read_episodes_csv(path);
+        validate_episodes(done, path);
+        if (static_cast<int64_t>(done.size()) == options.episodes) {
+          records[i].episodes = std::move(done);
+          records[i].resumed = true;
+          continue;
+        }
+        spdlog::info("{} has {} of {} episodes: running it again", path, done.size(), options.episodes);
+      } catch (const std::runtime_error& e) {
+        spdlog::warn("{}: running it again", e.what());
       }
-      spdlog::info("{} has {} of {} episodes: running it again", path, done.size(), options.episodes);
     }
     todo.push_back(i);
   }
@@ -338,6 +468,19 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
         write_file_atomic(run_csv_path(options.out, rec.spec), episodes_csv(rec.episodes));
         ++runs_done;
         spdlog::info("done: {} seed {} ({} episodes)", rec.spec.strategy, rec.spec.seed, rec.episodes.size());
+      } catch (const DivergenceError& e) {
+        // A diverged run is a result, not a crash: record it and let the others go on.
+        rec.episodes.clear();
+        rec.failure = e.what();
+        try {
+          write_file_atomic(run_failure_path(options.out, rec.spec), rec.failure + "\n");
+        } catch (...) {
+          std::lock_guard<std::mutex> lock(mu);
+          if (!error) error = std::current_exception();
+          failed = true;
+        }
+        ++runs_done;
+        spdlog::error("FAILED: {} seed {}: {}", rec.spec.strategy, rec.spec.seed, rec.failure);
       } catch (...) {
         std::lock_guard<std::mutex> lock(mu);
         if (!error) error = std::current_exception();

@@ -1,5 +1,7 @@
 #include "framework/loop.h"
 
+#include "models/training.h"
+
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -9,12 +11,13 @@
 namespace ar {
 namespace {
 
-// Mean of the finite values only.
-struct MeanOfFinite {
+// Mean of the evaluated values: NaN means "not evaluated at this step" (no learning yet, no
+// rollout) and is skipped; an infinity is kept, so it shows in the mean instead of vanishing.
+struct MeanOfEvaluated {
   double sum = 0.0;
   int64_t n = 0;
   void add(double v) {
-    if (std::isfinite(v)) sum += v, ++n;
+    if (!std::isnan(v)) sum += v, ++n;
   }
   double get() const { return n ? sum / static_cast<double>(n) : std::numeric_limits<double>::quiet_NaN(); }
 };
@@ -37,12 +40,20 @@ std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& opt
     Eigen::VectorXf obs = ep == 0 ? env.reset(options.env_seed_) : env.reset();
     EpisodeMetrics m;
     m.episode = ep;
-    MeanOfFinite horizon, model_err, value_err;
+    MeanOfEvaluated horizon, model_err, value_err;
     while (true) {
-      const Action a = agent.act(obs);
-      const StepResult r = env.step(a);
-      agent.observe(Transition{obs, a, r.reward, r.observation, r.terminated, r.truncated});
-      const UpdateInfo u = agent.update();
+      UpdateInfo u;
+      StepResult r;
+      try {
+        const Action a = agent.act(obs);
+        r = env.step(a);
+        agent.observe(Transition{obs, a, r.reward, r.observation, r.terminated, r.truncated});
+        u = agent.update();
+      } catch (const DivergenceError& e) {
+        // Where it happened, for the run's failure record.
+        throw DivergenceError(e.quantity(), std::string(e.what()) + " (episode " + std::to_string(ep) + ", env step " +
+                                                std::to_string(total_steps + 1) + ")");
+      }
       horizon.add(u.mean_horizon);
       model_err.add(u.mean_model_error);
       value_err.add(u.mean_value_error);

@@ -41,7 +41,7 @@ std::vector<int64_t> assign_members(int64_t particles, int64_t members, at::Gene
 // ---------------------------------------------------------------------------------------------
 
 DropoutDynamics::DropoutDynamics(const DynamicsContext& c, at::Generator& init_gen)
-    : f_(make_f(c, c.dropout, init_gen)), opt_(make_adam(*f_, c.lr)) {}
+    : f_(make_f(c, c.dropout, init_gen)), opt_(make_adam(*f_, c.lr, "f")) {}
 
 torch::Tensor DropoutDynamics::predict(const torch::Tensor& s, const torch::Tensor& a) const { return f_->predict(s, a); }
 
@@ -84,7 +84,7 @@ EnsembleDynamics::EnsembleDynamics(const DynamicsContext& c, int64_t members, bo
   if (members < 2) throw std::invalid_argument("EnsembleDynamics: members = " + std::to_string(members) + " is invalid; expected >= 2");
   for (int64_t j = 0; j < members; ++j) {
     members_.push_back(make_f(c, c.dropout, init_gen));
-    opts_.push_back(make_adam(*members_.back(), c.lr));
+    opts_.push_back(make_adam(*members_.back(), c.lr, "f " + std::to_string(opts_.size())));
   }
   seed_ = static_cast<uint64_t>(uniform_int(init_gen, int64_t{1} << 62));
 }
@@ -220,7 +220,7 @@ ParticleDynamicsRegistry& particle_dynamics_registry() {
 // ---------------------------------------------------------------------------------------------
 
 DropoutValue::DropoutValue(const ValueModelOptions& options, at::Generator& init_gen)
-    : v_(ValueModel(options, init_gen)), opt_(make_adam(*v_, options.lr())) {}
+    : v_(ValueModel(options, init_gen)), opt_(make_adam(*v_, options.lr(), "V")) {}
 
 torch::Tensor DropoutValue::samples(const torch::Tensor& s, int64_t k, at::Generator& gen) const {
   return v_->samples(s, k, gen);
@@ -240,7 +240,7 @@ EnsembleValue::EnsembleValue(const ValueModelOptions& options, int64_t members, 
   }
   for (int64_t j = 0; j < members; ++j) {
     members_.emplace_back(options, init_gen);
-    opts_.push_back(make_adam(*members_.back(), options.lr()));
+    opts_.push_back(make_adam(*members_.back(), options.lr(), "V " + std::to_string(j)));
   }
 }
 

@@ -3,12 +3,39 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 namespace ar {
 
-Adam::Adam(torch::nn::Module& module, double lr) : lr_(lr) {
-  if (!(lr > 0.0)) throw std::invalid_argument("Adam: lr = " + std::to_string(lr) + " is invalid; expected > 0");
+namespace {
+// "ar::ValueModelImpl" -> "ValueModel".
+std::string readable_name(std::string n) {
+  if (n.rfind("ar::", 0) == 0) n = n.substr(4);
+  if (n.size() > 4 && n.compare(n.size() - 4, 4, "Impl") == 0) n.resize(n.size() - 4);
+  return n;
+}
+
+std::string lr_text(double lr) {
+  std::ostringstream os;
+  os << lr;
+  return os.str();
+}
+
+void check_loss(const Adam& optimizer, double loss) {
+  if (std::isfinite(loss)) return;
+  std::ostringstream os;
+  os << optimizer.label() << " loss is " << loss << " at optimizer step " << optimizer.steps() + 1
+     << "; the run diverged (try a smaller learning rate)";
+  throw DivergenceError(optimizer.label() + " loss", os.str());
+}
+}  // namespace
+
+Adam::Adam(torch::nn::Module& module, double lr, std::string label)
+    : lr_(lr), label_(label.empty() ? readable_name(module.name()) : std::move(label)) {
+  if (!(lr > 0.0) || !std::isfinite(lr)) {
+    throw std::invalid_argument("Adam: lr = " + lr_text(lr) + " is invalid; expected a finite value > 0");
+  }
   params_ = module.parameters();
   std::vector<torch::Tensor>& params = params_;
   int64_t total = 0;
@@ -51,23 +78,26 @@ void Adam::step() {
   for (const torch::Tensor& p : params_) torch::autograd::impl::bump_version(p);
 }
 
-std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr) {
-  if (!(lr > 0.0)) {
-    throw std::invalid_argument("make_adam: lr = " + std::to_string(lr) + " is invalid; expected > 0");
+std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr, std::string label) {
+  if (!(lr > 0.0) || !std::isfinite(lr)) {
+    throw std::invalid_argument("make_adam: lr = " + lr_text(lr) + " is invalid; expected a finite value > 0");
   }
-  return std::make_unique<Adam>(module, lr);
+  return std::make_unique<Adam>(module, lr, std::move(label));
 }
 
 double optimize(Adam& optimizer, const torch::Tensor& loss) {
   optimizer.zero_grad();
   loss.backward();
+  const double value = loss.item<double>();
+  check_loss(optimizer, value);
   optimizer.step();
-  return loss.item<double>();
+  return value;
 }
 
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients) {
   optimizer.zero_grad();
   const double loss = add_gradients();
+  check_loss(optimizer, loss);
   optimizer.step();
   return loss;
 }

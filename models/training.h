@@ -7,9 +7,24 @@
 
 #include <functional>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace ar {
+
+/// A learning quantity became non-finite (a loss, a value, a prediction): the run diverged.
+/// `quantity` names it ("V loss", "Q values"); the message adds its value and, once the
+/// training loop has seen it, the episode and env step.
+class DivergenceError : public std::runtime_error {
+ public:
+  DivergenceError(std::string quantity, const std::string& message)
+      : std::runtime_error(message), quantity_(std::move(quantity)) {}
+  const std::string& quantity() const { return quantity_; }
+
+ private:
+  std::string quantity_;
+};
 
 /// Adam (Kingma & Ba 2015) with torch::optim::Adam's defaults and arithmetic (betas 0.9 and
 /// 0.999, eps 1e-8, no weight decay, no amsgrad) over every parameter of one module, stepped as
@@ -26,8 +41,9 @@ namespace ar {
 /// skipped. Not copyable (the module's parameters point into its buffers).
 class Adam {
  public:
-  /// lr > 0, else std::invalid_argument.
-  Adam(torch::nn::Module& module, double lr);
+  /// lr finite and > 0, else std::invalid_argument. `label` names the network in divergence
+  /// errors ("V", "Q", "critic"); empty: the module's type name.
+  Adam(torch::nn::Module& module, double lr, std::string label = "");
   Adam(const Adam&) = delete;
   Adam& operator=(const Adam&) = delete;
 
@@ -37,24 +53,30 @@ class Adam {
   void step();
 
   double lr() const { return lr_; }
+  const std::string& label() const { return label_; }
   int64_t steps() const { return step_; }
   /// The flat parameter vector [P] that every parameter is a view of.
   const torch::Tensor& flat_parameters() const { return flat_param_; }
 
  private:
   double lr_;
+  std::string label_;
   int64_t step_ = 0;
   std::vector<torch::Tensor> params_;
   torch::Tensor flat_param_, flat_grad_, exp_avg_, exp_avg_sq_;
 };
 
-/// Adam over all parameters of `module` with learning rate `lr` (> 0, else std::invalid_argument).
-std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr);
+/// Adam over all parameters of `module` with learning rate `lr` (finite, > 0, else
+/// std::invalid_argument); `label` as in Adam's constructor.
+std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr, std::string label = "");
 
-/// zero_grad, backward on `loss` (a scalar), one optimizer step. Returns the loss value.
+/// zero_grad, backward on `loss` (a scalar), one optimizer step. Returns the loss value. A
+/// non-finite loss throws DivergenceError ("<label> loss") before the step, so the parameters
+/// stay as they were.
 double optimize(Adam& optimizer, const torch::Tensor& loss);
 /// zero_grad, `add_gradients()` (a hand-written backward such as ValueModel::loss_backward, which
-/// adds d loss / d parameter to the grads and returns the loss), one optimizer step. Returns the loss.
+/// adds d loss / d parameter to the grads and returns the loss), one optimizer step. Returns the
+/// loss; a non-finite one throws DivergenceError before the step.
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients);
 
 /// target <- source for every parameter and buffer (same architecture, else std::invalid_argument).

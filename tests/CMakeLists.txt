@@ -7,7 +7,7 @@ find_package(Python3 COMPONENTS Interpreter)
 
 # One executable per source folder; each file mirrors a source file.
 ar_add_test(envs_tests
-  SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/termination_test.cpp
+  SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/replay_input_test.cpp envs/termination_test.cpp
   LIBS ar::envs)
 ar_add_test(models_tests
   SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp models/kernels/dense_test.cpp
@@ -48,6 +48,18 @@ if(AR_BUILD_EXPERIMENTS)
     COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:compare_agents> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/compare_agents_smoke
             -P ${CMAKE_CURRENT_SOURCE_DIR}/experiments/compare_agents_smoke.cmake)
   set_tests_properties(compare_agents.smoke PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
+endif()
+
+# The reliability table (hostile inputs, divergence, concurrent invocations, resume hygiene)
+# against the built mains; diverging_agent is a compare_agents with an agent that diverges.
+if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
+  ar_add_main(diverging_agent experiments/diverging_agent.cpp)
+  target_link_libraries(diverging_agent PRIVATE ar_compare_agents)
+  add_test(NAME experiments.hostile_inputs
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/hostile_inputs.py
+            --bin-dir $<TARGET_FILE_DIR:paper_cartpole> --examples-dir $<TARGET_FILE_DIR:tutorial_agent>
+            --diverging $<TARGET_FILE:diverging_agent>)
+  set_tests_properties(experiments.hostile_inputs PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
 endif()
 
 # The tutorial agent (docs/writing-an-agent.md) runs with the shared rollout.

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <limits>
 #include <numeric>
 
 namespace ar {
@@ -116,6 +117,26 @@ TEST(VLearning, AValueEnsembleRunIsDeterministicAndFeedsTheRollout) {
   VLearningConfig bad = small_config("none");
   bad.value_uncertainty = "ensemble:e=0";
   EXPECT_THROW(bad.validate(), std::invalid_argument);
+}
+
+TEST(VLearning, AConfigurationTooLargeForMemoryIsRefusedWithTheEstimate) {
+  CartPole env;
+  VLearningConfig c = small_config("adaptive");
+  c.rollout.particles(1000000000);
+  try {
+    make_agent(c, 0, env);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("GiB (K = 1000000000"), std::string::npos) << e.what();
+  }
+  VLearningConfig wide = small_config("none");
+  wide.value_hidden = 1 << 20;
+  EXPECT_THROW(make_agent(wide, 0, env), std::invalid_argument);
+  VLearningConfig lr = small_config("none");
+  lr.lr = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(lr.validate(), std::invalid_argument);
+  lr.lr = 1e3;
+  EXPECT_THROW(lr.validate(), std::invalid_argument);
 }
 
 TEST(VLearning, RolloutStrategiesProduceTheirHorizons) {

@@ -1,5 +1,6 @@
 // Comparison runner: CSV round trip, confidence intervals, aggregation, resume.
 #include "framework/experiment.h"
+#include "models/training.h"
 
 #include <gtest/gtest.h>
 
@@ -7,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 namespace ar {
 namespace {
@@ -132,6 +134,103 @@ TEST_F(ExperimentTest, ResumesCompletedRunsAndRedoesPartialOnes) {
   EXPECT_FALSE(second[1].resumed);
   EXPECT_EQ(second[1].episodes.size(), 3u);
   EXPECT_EQ(second[2].episodes[1].return_, first[2].episodes[1].return_);
+}
+
+TEST_F(ExperimentTest, ADivergedRunIsRecordedAsFailedAndTheOthersGoOn) {
+  ComparisonOptions o;
+  o.out = dir_.string();
+  o.jobs = 2;
+  o.episodes = 3;
+  o.progress_seconds = 0.05;
+  std::atomic<int> calls{0};
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
+    ++calls;
+    if (s.strategy == "y" && s.seed == 1) throw DivergenceError("V loss", "V loss is inf (episode 1, env step 40)");
+    auto eps = fake_episodes(3, static_cast<double>(s.seed));
+    for (const auto& m : eps) cb(m);
+    return eps;
+  };
+  const std::vector<RunSpec> specs = {{"x", 0}, {"x", 1}, {"y", 0}, {"y", 1}};
+  const auto records = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 4);
+  for (size_t i = 0; i < 3; ++i) EXPECT_FALSE(records[i].failed()) << i;
+  ASSERT_TRUE(records[3].failed());
+  EXPECT_TRUE(records[3].episodes.empty());
+  EXPECT_NE(records[3].failure.find("V loss is inf"), std::string::npos);
+  EXPECT_TRUE(fs::exists(run_failure_path(o.out, specs[3])));
+  EXPECT_FALSE(fs::exists(run_csv_path(o.out, specs[3])));
+  const std::string report = failed_runs_report(records);
+  EXPECT_EQ(report, "- y seed 1: V loss is inf (episode 1, env step 40)\n");
+  // The summary counts it and lists it; the means come from the completed runs only.
+  const std::string md = summary_markdown(records, {"x", "y"}, "t", "s");
+  EXPECT_NE(md.find("| y | 1 + 1 failed |"), std::string::npos) << md;
+  EXPECT_NE(md.find("**Failed runs**"), std::string::npos) << md;
+  // A resume keeps it failed and runs nothing.
+  const auto again = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 4);
+  EXPECT_TRUE(again[3].failed());
+  EXPECT_EQ(again[3].failure, records[3].failure);
+}
+
+TEST_F(ExperimentTest, ResumeRedoesRunsWhoseCsvDoesNotValidate) {
+  ComparisonOptions o;
+  o.out = dir_.string();
+  o.jobs = 1;
+  o.episodes = 3;
+  std::atomic<int> calls{0};
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
+    ++calls;
+    auto eps = fake_episodes(3, static_cast<double>(s.seed));
+    for (const auto& m : eps) cb(m);
+    return eps;
+  };
+  const std::vector<RunSpec> specs = {{"x", 0}, {"x", 1}, {"x", 2}};
+  run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 3);
+  // Duplicate episode ids in one, an infinite return in another: both redone; the third reused.
+  auto dup = fake_episodes(3, 0.0);
+  dup[2].episode = 1;
+  std::ofstream(run_csv_path(o.out, specs[0])) << episodes_csv(dup);
+  auto inf = fake_episodes(3, 1.0);
+  inf[1].return_ = std::numeric_limits<double>::infinity();
+  std::ofstream(run_csv_path(o.out, specs[1])) << episodes_csv(inf);
+  const auto again = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 5);
+  EXPECT_FALSE(again[0].resumed);
+  EXPECT_FALSE(again[1].resumed);
+  EXPECT_TRUE(again[2].resumed);
+  EXPECT_EQ(read_episodes_csv(run_csv_path(o.out, specs[0]))[2].episode, 2);
+  EXPECT_THROW(validate_episodes(dup, "p"), std::runtime_error);
+  EXPECT_THROW(validate_episodes(inf, "p"), std::runtime_error);
+  EXPECT_NO_THROW(validate_episodes(fake_episodes(3, 0.0), "p"));
+}
+
+TEST_F(ExperimentTest, ClaimingAFolderLocksItAndRemovesStaleTemporaries) {
+  const fs::path run_dir = dir_ / "x" / "seed_0";
+  fs::create_directories(run_dir);
+  std::ofstream(run_dir / "episodes.csv.tmp.AbC123") << "half a file";
+  std::ofstream(dir_ / "summary.md.tmp.XyZ789") << "half";
+  claim_output_folder(dir_.string(), "config A\n");
+  EXPECT_FALSE(fs::exists(run_dir / "episodes.csv.tmp.AbC123"));
+  EXPECT_FALSE(fs::exists(dir_ / "summary.md.tmp.XyZ789"));
+  EXPECT_TRUE(fs::exists(dir_ / ".lock"));
+  // The same process may claim it again (a main that resumes); a different config may not.
+  EXPECT_NO_THROW(claim_output_folder(dir_.string(), "config A\n"));
+  EXPECT_THROW(claim_output_folder(dir_.string(), "config B\n"), std::invalid_argument);
+  EXPECT_THROW(claim_output_folder("", "config A\n"), std::invalid_argument);
+  // Another process on the same folder: tests/experiments/hostile_inputs.py starts two at once.
+}
+
+TEST(MeanCi, SkipsNotEvaluatedEntriesButNeverDropsAnInfinity) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const MeanCi a = mean_ci({1.0, std::nan(""), 3.0});
+  EXPECT_DOUBLE_EQ(a.mean, 2.0);
+  EXPECT_EQ(a.n, 2);
+  const MeanCi b = mean_ci({1.0, inf, 3.0});
+  EXPECT_EQ(b.mean, inf);
+  EXPECT_EQ(b.n, 3);
+  EXPECT_TRUE(std::isnan(b.ci95));
+  EXPECT_TRUE(std::isnan(mean_ci({inf, -inf}).mean));
 }
 
 TEST_F(ExperimentTest, AFailingRunIsRethrownAndFinishedRunsStayOnDisk) {

@@ -1,6 +1,7 @@
 // The shared training loop with a scripted fake agent.
 #include "envs/cartpole.h"
 #include "framework/loop.h"
+#include "models/training.h"
 
 #include <gtest/gtest.h>
 
@@ -27,6 +28,38 @@ class ScriptedAgent final : public Agent {
   int64_t observed = 0, updates = 0;
   Transition last;
 };
+
+// Diverges at its `at`-th update.
+class DivergingAgent final : public Agent {
+ public:
+  explicit DivergingAgent(int64_t at) : at_(at) {}
+  std::string name() const override { return "diverging"; }
+  void begin_episode(int64_t) override {}
+  Action act(const Eigen::VectorXf&) override { return Action::discrete(1); }
+  void observe(const Transition&) override {}
+  UpdateInfo update() override {
+    if (++updates_ == at_) throw DivergenceError("Q loss", "Q loss is nan at optimizer step 7");
+    return UpdateInfo{};
+  }
+
+ private:
+  int64_t at_, updates_ = 0;
+};
+
+TEST(Loop, ADivergenceNamesTheQuantityEpisodeAndEnvStep) {
+  CartPole env;
+  DivergingAgent agent(25);  // always pushing right, an episode lasts about 10 steps
+  try {
+    train(env, agent, LoopOptions().episodes(10).env_seed(0));
+    FAIL() << "no DivergenceError";
+  } catch (const DivergenceError& e) {
+    EXPECT_EQ(e.quantity(), "Q loss");
+    const std::string what = e.what();
+    EXPECT_NE(what.find("Q loss is nan"), std::string::npos) << what;
+    EXPECT_NE(what.find("env step 25)"), std::string::npos) << what;
+    EXPECT_NE(what.find("(episode "), std::string::npos) << what;
+  }
+}
 
 TEST(Loop, RunsEveryEpisodeAndRecordsItsMetrics) {
   CartPole env;

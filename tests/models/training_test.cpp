@@ -4,6 +4,9 @@
 #include "models/training.h"
 
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
 #include <torch/torch.h>
 
 namespace ar {
@@ -86,6 +89,32 @@ TEST(Adam, RejectsABadLearningRate) {
   Mlp net(MlpOptions(3, 1), g);
   EXPECT_THROW(Adam(*net, 0.0), std::invalid_argument);
   EXPECT_THROW(make_adam(*net, -1.0), std::invalid_argument);
+  EXPECT_THROW(make_adam(*net, std::numeric_limits<double>::infinity()), std::invalid_argument);
+  EXPECT_THROW(make_adam(*net, std::nan("")), std::invalid_argument);
+}
+
+TEST(Optimize, ANonFiniteLossIsADivergenceErrorAndNoStepIsTaken) {
+  at::Generator g = make_generator(0);
+  Mlp net(MlpOptions(3, 1), g);
+  auto opt = make_adam(*net, 1e-2, "V");
+  const torch::Tensor before = opt->flat_parameters().clone();
+  const torch::Tensor x = torch::randn({4, 3}, g);
+  for (float bad : {std::numeric_limits<float>::infinity(), std::nanf("")}) {
+    const torch::Tensor target = torch::full({4, 1}, bad);
+    try {
+      optimize(*opt, torch::mse_loss(net->forward(x), target));
+      FAIL() << "no DivergenceError for a loss of " << bad;
+    } catch (const DivergenceError& e) {
+      EXPECT_EQ(e.quantity(), "V loss");
+      EXPECT_NE(std::string(e.what()).find("V loss is"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(optimize(*opt, [&] { return static_cast<double>(bad); }), DivergenceError);
+  }
+  EXPECT_TRUE(torch::equal(before, opt->flat_parameters()));
+  EXPECT_EQ(opt->steps(), 0);
+  // A finite loss still steps.
+  optimize(*opt, torch::mse_loss(net->forward(x), torch::zeros({4, 1})));
+  EXPECT_EQ(opt->steps(), 1);
 }
 
 }  // namespace
