@@ -11,6 +11,8 @@ option(AR_BUILD_TESTS "Build the GoogleTest suites" ${AR_MASTER_PROJECT})
 option(AR_BUILD_EXPERIMENTS "Build the experiment mains" ${AR_MASTER_PROJECT})
 option(AR_WERROR "Treat compiler warnings as errors" OFF)
 option(AR_USE_PCH "Precompile torch/torch.h once and reuse it in every torch target" ON)
+# e.g. -DAR_SANITIZE=address,undefined (scripts/test.sh builds build-asan so for the unit tests).
+set(AR_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty: none)")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -19,6 +21,13 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(AR_SANITIZE)
+  # For every target alike (the precompiled header must see the same flags as its users). UBSan
+  # findings abort instead of printing and going on, so a test with one fails.
+  add_compile_options(-fsanitize=${AR_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${AR_SANITIZE})
+endif()
 
 find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -32,6 +41,7 @@ include(ArHelpers)
 # precompiled header below.
 add_library(ar_deps INTERFACE)
 target_link_libraries(ar_deps INTERFACE torch Eigen3::Eigen spdlog::spdlog)
+
 
 if(AR_USE_PCH)
   add_library(ar_torch_pch OBJECT cmake/pch.cpp)

@@ -13,9 +13,16 @@ constexpr double kPi = 3.141592653589793;
 // np.clip / Gymnasium's bound(): min(max(x, lo), hi).
 double clip(double x, double lo, double hi) { return std::min(std::max(x, lo), hi); }
 
-// Acrobot's wrap(): shift by whole turns until lo <= x <= hi.
+// Acrobot's wrap(): shift by whole turns until lo <= x <= hi. Gymnasium's loop never ends for an
+// infinite angle and takes ~|x| / 2 pi turns for a huge one (found by tests/fuzz); both can only
+// come from a state set by hand (reset_to_state), so they are refused instead.
 double wrap(double x, double lo, double hi) {
   const double diff = hi - lo;
+  if (!(std::abs(x) <= 1e6)) {
+    if (std::isnan(x)) return x;
+    throw std::invalid_argument("Acrobot: angle " + std::to_string(x) +
+                                " is invalid; expected |angle| <= 1e6 (Gymnasium's wrap would not finish)");
+  }
   while (x > hi) x = x - diff;
   while (x < lo) x = x + diff;
   return x;

@@ -8,4 +8,6 @@ bash scripts/build.sh
 # One torch thread per test process; tests run two at a time on the two cores.
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 ctest --test-dir build --output-on-failure -j "$(nproc 2>/dev/null || echo 2)"
+# The unit tests and fuzz drivers again under ASan + UBSan (build-asan/).
+bash scripts/sanitize.sh
 echo "test.sh: done in $(( $(date +%s) - start )) s"

@@ -26,6 +26,18 @@ ar_add_test(agents_slow_tests
   LIBS ar::agents
   LABELS slow)
 
+# Deterministic random-input drivers (tests/fuzz/fuzz_main.h) for the label grammar and
+# env_replay's parser, a fixed budget each; under -DAR_SANITIZE they run with ASan and UBSan.
+foreach(target fuzz_labels fuzz_env_replay)
+  add_executable(${target} fuzz/${target}.cpp)
+  target_link_libraries(${target} PRIVATE ar::agents ar::framework)
+  ar_set_warnings(${target})
+  ar_use_torch_pch(${target})
+endforeach()
+add_test(NAME fuzz.labels COMMAND fuzz_labels ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/labels.txt 20000 1)
+add_test(NAME fuzz.env_replay COMMAND fuzz_env_replay ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/env_replay.txt 20000 1)
+set_tests_properties(fuzz.labels fuzz.env_replay PROPERTIES LABELS "unit;fuzz" PASS_REGULAR_EXPRESSION "no failure")
+
 # env_replay against independent transcriptions of Gymnasium's envs (tests/envs/gym_reference.py).
 if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
   foreach(env cartpole cartpole-v0 acrobot mountaincar pendulum)

@@ -1,10 +1,13 @@
 // env_replay's inputs: the state and action parsers and the finiteness check of the replay.
 #include "envs/classic.h"
 #include "envs/cartpole.h"
+#include "envs/registry.h"
 #include "envs/replay_input.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <memory>
 #include <string>
 
 namespace ar {
@@ -48,6 +51,16 @@ TEST(ReplayInput, AStateWhoseTrajectoryOverflowsIsRejectedNamingTheStep) {
   const auto steps = replay_env(env, parse_replay_state(env, "0,0,0.2,0"), parse_replay_actions(env, "1,1,1,1,1,1,1,1,1"));
   ASSERT_FALSE(steps.empty());
   EXPECT_TRUE(steps.back().result.terminated || steps.size() == 9u);
+}
+
+TEST(ReplayInput, AnAcrobotAngleGymnasiumCouldNotWrapIsRefusedNotLoopedOn) {
+  // Gymnasium's wrap loops forever at an infinite angle and ~1e299 times at 1e300 (found by
+  // tests/fuzz/fuzz_env_replay).
+  std::unique_ptr<Env> env = make_env("acrobot");
+  expect_error([&] { replay_env(*env, parse_replay_state(*env, "1e300,0,0,0"), parse_replay_actions(*env, "1")); },
+               "expected |angle| <= 1e6");
+  const auto ok = replay_env(*env, parse_replay_state(*env, "12.5,-7,0,0"), parse_replay_actions(*env, "1,1"));
+  EXPECT_LE(std::abs(ok.back().state[0]), 3.1415926535897932);
 }
 
 }  // namespace

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The unit tests and fuzz drivers under AddressSanitizer + UndefinedBehaviorSanitizer, in
+# build-asan/ (experiments off: the mains' end-to-end tests run in the Release build). Called by
+# scripts/test.sh after the Release tests. Leaks that libtorch and the runtime keep for the life
+# of the process are suppressed by tests/sanitizers/lsan.supp; ours stay checked.
+#   scripts/sanitize.sh
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+start=$(date +%s)
+jobs="$(nproc 2>/dev/null || echo 2)"
+if [ ! -f build-asan/CMakeCache.txt ]; then
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAR_SANITIZE=address,undefined -DAR_BUILD_EXPERIMENTS=OFF
+fi
+cmake --build build-asan -j "$jobs"
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:detect_odr_violation=0"
+export LSAN_OPTIONS="suppressions=$root/tests/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+# The learning checks (label slow) are the same code as the unit tests at 20x the run time.
+ctest --test-dir build-asan --output-on-failure -j "$jobs" -LE slow
+echo "sanitize.sh: done in $(( $(date +%s) - start )) s"
