@@ -52,9 +52,12 @@ ConfigChecker& ConfigChecker::at_least(const char* field, int64_t v, int64_t min
 
 void check_finite(const torch::Tensor& t, const std::string& quantity) {
   if (torch::isfinite(t).all().item<bool>()) return;
+  // One line: the message goes into FAILED markers and the summary's list.
+  const torch::Tensor head = t.flatten().narrow(0, 0, std::min<int64_t>(t.numel(), 4)).to(torch::kDouble).contiguous();
   std::ostringstream os;
-  os << quantity << " are not finite (" << t.flatten().narrow(0, 0, std::min<int64_t>(t.numel(), 4)) .to(torch::kDouble).contiguous()
-     << "); the run diverged";
+  os << quantity << " are not finite (";
+  for (int64_t i = 0; i < head.numel(); ++i) os << (i ? ", " : "") << head.data_ptr<double>()[i];
+  os << (t.numel() > 4 ? ", ..." : "") << "); the run diverged";
   throw DivergenceError(quantity, os.str());
 }
 
@@ -123,7 +126,7 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
 void check_target_hook(const Rollout& rollout, bool agent_has_hook, const std::string& agent) {
   if (rollout.rule().expands_targets() && !agent_has_hook) {
     throw std::invalid_argument("strategy '" + rollout.label() + "' expands value targets, which agent '" + agent +
-                                "' does not support; expected an agent with a target hook (vlearning, dynaq)");
+                                "' does not support; expected an agent with a target hook (vlearning, dynaq, ddpg)");
   }
 }
 

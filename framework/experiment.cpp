@@ -11,6 +11,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -291,15 +292,35 @@ void check_plain_path(const std::string& path, const std::string& what) {
 }
 
 namespace {
-// Removes what write_file_atomic leaves when killed between write and rename.
+// Whether `name` is a temporary of write_file_atomic for one of the files a comparison writes:
+// "<file>.tmp.XXXXXX" (mkstemp's six characters).
+bool is_comparison_temporary(const std::string& name) {
+  static const char* files[] = {"config.txt", "aggregate.csv", "summary.md", "episodes.csv", "FAILED"};
+  for (const char* f : files) {
+    const std::string prefix = std::string(f) + ".tmp.";
+    if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0) return true;
+  }
+  return false;
+}
+
+// Removes what write_file_atomic leaves when killed between write and rename, in the places a
+// comparison writes: <out> and <out>/<strategy>/seed_<n>/. Nothing else is touched (--out may be
+// a folder with other files in it).
 void remove_stale_temporaries(const std::filesystem::path& out) {
   std::error_code ec;
-  for (auto it = std::filesystem::recursive_directory_iterator(out, ec); !ec && it != std::filesystem::end(it);
-       it.increment(ec)) {
-    const std::string name = it->path().filename().string();
-    if (it->is_regular_file(ec) && name.find(".tmp.") != std::string::npos) {
-      spdlog::warn("removing {}, left by an interrupted write", it->path().string());
-      std::filesystem::remove(it->path(), ec);
+  auto sweep = [&](const std::filesystem::path& dir) {
+    for (auto it = std::filesystem::directory_iterator(dir, ec); !ec && it != std::filesystem::end(it); it.increment(ec)) {
+      if (it->is_regular_file(ec) && is_comparison_temporary(it->path().filename().string())) {
+        spdlog::warn("removing {}, left by an interrupted write", it->path().string());
+        std::filesystem::remove(it->path(), ec);
+      }
+    }
+  };
+  sweep(out);
+  for (auto s = std::filesystem::directory_iterator(out, ec); !ec && s != std::filesystem::end(s); s.increment(ec)) {
+    if (!s->is_directory(ec)) continue;
+    for (auto r = std::filesystem::directory_iterator(s->path(), ec); !ec && r != std::filesystem::end(r); r.increment(ec)) {
+      if (r->is_directory(ec) && r->path().filename().string().rfind("seed_", 0) == 0) sweep(r->path());
     }
   }
 }
@@ -335,7 +356,6 @@ void claim_output_folder(const std::string& out, const std::string& config_text)
     }
   }
   const std::string path = (std::filesystem::path(out) / "config.txt").string();
-  remove_stale_temporaries(out);
   if (std::filesystem::exists(path)) {
     std::ifstream in(path);
     std::stringstream ss;
@@ -344,9 +364,11 @@ void claim_output_folder(const std::string& out, const std::string& config_text)
       throw std::invalid_argument("--out " + out + " holds runs of a different configuration (see " + path +
                                   "); choose another --out or remove it");
     }
+    remove_stale_temporaries(out);
     return;
   }
   write_file_atomic(path, config_text);
+  remove_stale_temporaries(out);
 }
 
 std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
@@ -404,12 +426,14 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
     records[i].spec = specs[i];
     const std::string path = run_csv_path(options.out, specs[i]);
     const std::string marker = run_failure_path(options.out, specs[i]);
-    if (std::filesystem::exists(marker) && !std::filesystem::exists(path)) {
+    if (std::filesystem::exists(marker)) {
+      // The marker decides, whatever else is in the folder.
       std::ifstream in(marker);
       std::stringstream ss;
       ss << in.rdbuf();
-      records[i].failure = ss.str().empty() ? "diverged (empty FAILED marker)" : ss.str();
-      if (records[i].failure.back() == '\n') records[i].failure.pop_back();
+      std::string text = ss.str();
+      while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.pop_back();
+      records[i].failure = text.empty() ? "diverged (empty FAILED marker)" : text;
       records[i].resumed = true;
       spdlog::warn("{} seed {} failed in an earlier invocation ({}); delete {} to run it again", specs[i].strategy,
                    specs[i].seed, records[i].failure, marker);

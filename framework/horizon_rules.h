@@ -195,7 +195,7 @@ class UncertaintyBudget final : public HorizonRule {
 /// STEVE (Buckman et al. 2018): no early stop and no simulated transitions; every row rolls h
 /// steps (fewer at a predicted terminal) and the agent trains on the real batch with the
 /// inverse-variance-weighted mix of the 0..h-step targets (expanded_targets in
-/// framework/rollout.h). Needs an agent with a target hook (V-learning, Dyna-Q).
+/// framework/rollout.h). Needs an agent with a target hook (V-learning, Dyna-Q, DDPG).
 class SteveRule final : public HorizonRule {
  public:
   explicit SteveRule(int64_t h);

@@ -2,6 +2,7 @@
 
 #include "framework/horizon_rules.h"
 #include "framework/replay.h"
+#include "models/training.h"
 
 #include <torch/torch.h>
 
@@ -139,9 +140,9 @@ torch::Tensor ReplayNormalization::value(const torch::Tensor& var) const { retur
 void ReplayNormalization::set(const torch::Tensor& state_var, double value_var) {
   if (!torch::isfinite(state_var).all().item<bool>() || !std::isfinite(value_var)) {
     std::ostringstream os;
-    os << "ReplayNormalization: non-finite divisors (state variance " << state_var << ", value variance "
-       << value_var << "); expected finite variances";
-    throw std::runtime_error(os.str());
+    os << "ReplayNormalization: non-finite divisors (state variance " << state_var.flatten().to(torch::kDouble).contiguous()
+       << ", value variance " << value_var << "); expected finite variances";
+    throw DivergenceError("normalizer divisors", os.str());
   }
   state_var_ = state_var.to(torch::kFloat32).clamp_min(kVarianceFloor);
   value_var_ = std::max(value_var, kVarianceFloor);
@@ -174,10 +175,16 @@ void ReplayNormalization::on_env_step(int64_t env_step, const ReplayBuffer& repl
 torch::Tensor expanded_targets(const torch::Tensor& rewards, const torch::Tensor& terminal,
                                const ValueExpansion& e, double gamma) {
   const int64_t b = rewards.numel();
-  if (!e.defined() || rewards.dim() != 1 || terminal.numel() != b || e.depth.numel() != b ||
-      e.value_mean.size(1) != b || e.rewards.size(0) + 1 != e.value_mean.size(0)) {
-    throw std::invalid_argument("expanded_targets: rewards, terminal and the expansion disagree in size; expected [B] "
-                                "each and an expansion of [T, B] rewards and [T + 1, B] values");
+  const bool ok = e.defined() && rewards.dim() == 1 && terminal.dim() == 1 && terminal.numel() == b &&
+                  terminal.scalar_type() == torch::kBool && e.depth.dim() == 1 && e.depth.numel() == b &&
+                  e.depth.scalar_type() == torch::kLong && e.rewards.dim() == 2 && e.value_mean.dim() == 2 &&
+                  e.rewards.size(1) == b && e.value_mean.size(1) == b && e.value_var.sizes() == e.value_mean.sizes() &&
+                  e.rewards.size(0) + 1 == e.value_mean.size(0) &&
+                  (b == 0 || (e.depth.min().item<int64_t>() >= 0 && e.depth.max().item<int64_t>() <= e.rewards.size(0)));
+  if (!ok) {
+    throw std::invalid_argument("expanded_targets: rewards, terminal and the expansion disagree in size or type; "
+                                "expected rewards [B], terminal bool [B], depth int64 [B] with 0 <= depth <= T, and "
+                                "an expansion of [T, B] rewards and [T + 1, B] value means and variances");
   }
   const torch::Tensor r = rewards.to(torch::kDouble).contiguous(), term = terminal.contiguous();
   const torch::Tensor mr = e.rewards.to(torch::kDouble).contiguous(), mm = e.value_mean.to(torch::kDouble).contiguous(),
@@ -214,9 +221,12 @@ torch::Tensor expanded_targets(const torch::Tensor& rewards, const torch::Tensor
 // ---------------------------------------------------------------------------------------------
 
 void RolloutOptions::validate() const {
-  if (max_horizon_ < 1) fail("RolloutOptions", "max_horizon", max_horizon_, ">= 1");
+  // The upper bounds are those of the rule keys (cap, h): the per-step records are [H, B].
+  if (max_horizon_ < 1 || max_horizon_ > 1000000) fail("RolloutOptions", "max_horizon", max_horizon_, "a value in [1, 1000000]");
   if (normalize_every_ < 1) fail("RolloutOptions", "normalize_every", normalize_every_, ">= 1");
-  if (normalize_samples_ < 2) fail("RolloutOptions", "normalize_samples", normalize_samples_, ">= 2");
+  if (normalize_samples_ < 2 || normalize_samples_ > 10000000) {
+    fail("RolloutOptions", "normalize_samples", normalize_samples_, "a value in [2, 10000000]");
+  }
   if (!(normalize_decay_ > 0 && normalize_decay_ < 1)) fail("RolloutOptions", "normalize_decay", normalize_decay_, "a value in (0, 1)");
   if (particles_ < 2) fail("RolloutOptions", "particles", particles_, ">= 2 (a variance needs two particles)");
   canonical_strategy(strategy_, RuleContext{particles_, max_horizon_});
@@ -320,7 +330,7 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
     const torch::Tensor alive_p = models.terminal(p.reshape({kk * n, d})).logical_not().to(torch::kFloat32).reshape({kk, n});
     const MeanVar mv = mean_var_over_samples(paired_values(models, p) * alive_p);
     if (!all_finite(mv.mean) || !all_finite(mv.var)) {
-      throw std::runtime_error("Rollout::run: the paired value samples are non-finite at expansion step " +
+      throw DivergenceError("paired value samples", "Rollout::run: the paired value samples are non-finite at expansion step " +
                                std::to_string(at) + "; expected finite values");
     }
     x_mean[at].index_copy_(0, idx, mv.mean.to(torch::kFloat32));
@@ -358,7 +368,7 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       const torch::Tensor &var = mv.var, &mu = mv.mean;
       // A NaN would make every stop test false and run silently to the cap: fail loudly.
       if (!all_finite(var)) {
-        throw std::runtime_error("Rollout::run: the dynamics produced non-finite particles at step " +
+        throw DivergenceError("dynamics particles", "Rollout::run: the dynamics produced non-finite particles at step " +
                                  std::to_string(t) + "; expected finite states");
       }
 
@@ -366,14 +376,14 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       if (value_units) {
         stats.model_var = mean_var_over_samples(particle_value_means(models, out)).var.unsqueeze(1);
         if (!all_finite(stats.model_var)) {
-          throw std::runtime_error("Rollout::run: V's mean at the particles is non-finite at step " + std::to_string(t) +
+          throw DivergenceError("value means", "Rollout::run: V's mean at the particles is non-finite at step " + std::to_string(t) +
                                    "; expected finite values");
         }
       }
       if (need_value) {
         stats.value_var = mean_var_over_samples(models.value_samples(mu, k)).var;
         if (!all_finite(stats.value_var)) {
-          throw std::runtime_error("Rollout::run: the value samples are non-finite at step " + std::to_string(t) +
+          throw DivergenceError("value samples", "Rollout::run: the value samples are non-finite at step " + std::to_string(t) +
                                    "; expected finite values");
         }
         model_err[t].index_copy_(0, idx, norm_->model(stats.model_var).amax(1).to(torch::kFloat32));

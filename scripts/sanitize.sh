@@ -2,7 +2,7 @@
 # The unit tests and fuzz drivers under AddressSanitizer + UndefinedBehaviorSanitizer, in
 # build-asan/ (experiments off: the mains' end-to-end tests run in the Release build). Called by
 # scripts/test.sh after the Release tests. Leaks that libtorch and the runtime keep for the life
-# of the process are suppressed by tests/sanitizers/lsan.supp; ours stay checked.
+# of the process are suppressed by tests/sanitizers/lsan.supp (see its header for what that hides).
 #   scripts/sanitize.sh
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

@@ -210,13 +210,21 @@ TEST_F(ExperimentTest, ClaimingAFolderLocksItAndRemovesStaleTemporaries) {
   fs::create_directories(run_dir);
   std::ofstream(run_dir / "episodes.csv.tmp.AbC123") << "half a file";
   std::ofstream(dir_ / "summary.md.tmp.XyZ789") << "half";
+  std::ofstream(dir_ / "notes.tmp.txt") << "the user's";        // not ours: kept
+  std::ofstream(run_dir / "episodes.csv.tmp.toolong1") << "x";  // not mkstemp's pattern: kept
   claim_output_folder(dir_.string(), "config A\n");
   EXPECT_FALSE(fs::exists(run_dir / "episodes.csv.tmp.AbC123"));
   EXPECT_FALSE(fs::exists(dir_ / "summary.md.tmp.XyZ789"));
+  EXPECT_TRUE(fs::exists(dir_ / "notes.tmp.txt"));
+  EXPECT_TRUE(fs::exists(run_dir / "episodes.csv.tmp.toolong1"));
+  // A configuration mismatch is refused before anything is removed.
+  std::ofstream(run_dir / "episodes.csv.tmp.QqQqQq") << "half";
+  EXPECT_THROW(claim_output_folder(dir_.string(), "config B\n"), std::invalid_argument);
+  EXPECT_TRUE(fs::exists(run_dir / "episodes.csv.tmp.QqQqQq"));
   EXPECT_TRUE(fs::exists(dir_ / ".lock"));
   // The same process may claim it again (a main that resumes); a different config may not.
   EXPECT_NO_THROW(claim_output_folder(dir_.string(), "config A\n"));
-  EXPECT_THROW(claim_output_folder(dir_.string(), "config B\n"), std::invalid_argument);
+  EXPECT_FALSE(fs::exists(run_dir / "episodes.csv.tmp.QqQqQq"));
   EXPECT_THROW(claim_output_folder("", "config A\n"), std::invalid_argument);
   // Another process on the same folder: tests/experiments/hostile_inputs.py starts two at once.
 }
