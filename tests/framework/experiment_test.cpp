@@ -87,9 +87,9 @@ TEST(MeanCi, UsesTheStudentTQuantile) {
 }
 
 TEST(Aggregate, AveragesAcrossSeedsPerStrategyAndEpisode) {
-  std::vector<RunRecord> runs = {{{"a", 0}, fake_episodes(3, 10.0), false},
-                                 {{"a", 1}, fake_episodes(3, 20.0), false},
-                                 {{"b", 0}, fake_episodes(2, 0.0), false}};
+  std::vector<RunRecord> runs = {{{"a", 0}, fake_episodes(3, 10.0), false, ""},
+                                 {{"a", 1}, fake_episodes(3, 20.0), false, ""},
+                                 {{"b", 0}, fake_episodes(2, 0.0), false, ""}};
   const auto rows = aggregate(runs, {"b", "a"});
   ASSERT_EQ(rows.size(), 5u);
   EXPECT_EQ(rows[0].strategy, "b");

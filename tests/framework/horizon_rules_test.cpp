@@ -272,7 +272,9 @@ TEST(SteveRule, RecordsTheExpansionAndStoresNoTransitions) {
   for (int64_t i = 0; i <= 4; ++i) {
     EXPECT_NEAR(res.expansion.value_mean[i][0].item<float>(), 0.0f, 1e-5) << i;
     EXPECT_NEAR(res.expansion.value_var[i][0].item<float>(), 1.0f, 1e-5) << i;
-    if (i < 4) EXPECT_FLOAT_EQ(res.expansion.rewards[i][0].item<float>(), static_cast<float>(i + 1)) << i;
+    if (i < 4) {
+      EXPECT_FLOAT_EQ(res.expansion.rewards[i][0].item<float>(), static_cast<float>(i + 1)) << i;
+    }
   }
   // The targets: the closed-form mix for the live row; r alone for a terminal real transition.
   const double gamma = 0.9;
