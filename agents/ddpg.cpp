@@ -33,8 +33,7 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
   if (!terminal) throw std::invalid_argument("DdpgAgent: the termination function is not set");
   {
     const ValueSourceSpec q = value_source_spec(config_.critic_uncertainty);
-    const Params f = particle_dynamics_registry().params(config_.model.uncertainty);
-    const int64_t ef = f.name() == "ensemble" ? f.integer("e", 2, 64) : 1;
+    const int64_t ef = dynamics_members(config_.model.uncertainty);
     MemoryEstimate{obs.dim, actions.dim, config_.capacity, rollout_->options().particles_,
                    std::max(config_.batch, config_.rollout_samples),
                    {{config_.model.hidden, config_.model.hidden_layers, ef + 1},
@@ -79,16 +78,13 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
     const auto e = static_cast<int64_t>(critic_targets_.size());
     const int64_t k = p.size(0);
     if (e == 1) return critic_targets_[0]->forward_masked(x, critic_targets_[0]->sample_masks(k, rngs_.dropout)).squeeze(-1);
-    torch::Tensor out = torch::empty({k, p.size(1)});
-    for (int64_t j = 0; j < std::min(e, k); ++j) {
-      const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+    return scatter_members(e, k, {p.size(1)}, [&](int64_t j, const torch::Tensor& idx) {
       const Mlp& net = critic_targets_[static_cast<size_t>(j)];
       const torch::Tensor xj = x.index_select(0, idx);
       const torch::Tensor q = net->options().dropout() > 0 ? net->forward_masked(xj, net->sample_masks(idx.size(0), rngs_.dropout))
                                                             : net->forward(xj);
-      out.index_copy_(0, idx, q.squeeze(-1));
-    }
-    return out;
+      return q.squeeze(-1);
+    });
   };
   models_.value_mean = [this](const torch::Tensor& s) { return critic(s, policy(s)); };
 }
@@ -160,16 +156,12 @@ torch::Tensor DdpgAgent::value_samples(const torch::Tensor& states, int64_t k) {
   const torch::Tensor x = torch::cat({states, policy(states)}, -1);
   const auto e = static_cast<int64_t>(critics_.size());
   if (e == 1) return critics_[0]->forward_weight_samples(x, critics_[0]->sample_masks(k, rngs_.dropout)).squeeze(-1);
-  torch::Tensor out = torch::empty({k, states.size(0)});
-  for (int64_t j = 0; j < std::min(e, k); ++j) {
-    const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+  return scatter_members(e, k, {states.size(0)}, [&](int64_t j, const torch::Tensor& idx) {
     const Mlp& net = critics_[static_cast<size_t>(j)];
-    const torch::Tensor v = net->options().dropout() > 0
-                                ? net->forward_weight_samples(x, net->sample_masks(idx.size(0), rngs_.dropout)).squeeze(-1)
-                                : net->forward(x).squeeze(-1).unsqueeze(0).expand({idx.size(0), states.size(0)});
-    out.index_copy_(0, idx, v);
-  }
-  return out;
+    return net->options().dropout() > 0
+               ? net->forward_weight_samples(x, net->sample_masks(idx.size(0), rngs_.dropout)).squeeze(-1)
+               : net->forward(x).squeeze(-1).unsqueeze(0).expand({idx.size(0), states.size(0)});
+  });
 }
 
 Action DdpgAgent::act(const Eigen::VectorXf& observation) {

@@ -36,8 +36,7 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
   const int64_t n = n_actions_;
   {
     const ValueSourceSpec q = value_source_spec(config_.q_uncertainty);
-    const Params f = particle_dynamics_registry().params(config_.model.uncertainty);
-    const int64_t ef = f.name() == "ensemble" ? f.integer("e", 2, 64) : 1;
+    const int64_t ef = dynamics_members(config_.model.uncertainty);
     MemoryEstimate{obs.dim, n, config_.capacity, rollout_->options().particles_,
                    std::max(config_.batch, config_.rollout_samples),
                    {{config_.model.hidden, config_.model.hidden_layers, ef + 1}, {config_.q_hidden, config_.q_hidden_layers, 2 * q.members}}}
@@ -67,16 +66,13 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
     const auto e = static_cast<int64_t>(q_targets_.size());
     const int64_t k = p.size(0);
     if (e == 1) return std::get<0>(q_targets_[0]->forward_masked(p, q_targets_[0]->sample_masks(k, rngs_.dropout)).max(2));
-    torch::Tensor out = torch::empty({k, p.size(1)});
-    for (int64_t j = 0; j < std::min(e, k); ++j) {
-      const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+    return scatter_members(e, k, {p.size(1)}, [&](int64_t j, const torch::Tensor& idx) {
       const Mlp& net = q_targets_[static_cast<size_t>(j)];
       const torch::Tensor x = p.index_select(0, idx);
       const torch::Tensor q = net->options().dropout() > 0 ? net->forward_masked(x, net->sample_masks(idx.size(0), rngs_.dropout))
                                                             : net->forward(x);
-      out.index_copy_(0, idx, std::get<0>(q.max(2)));
-    }
-    return out;
+      return std::get<0>(q.max(2));
+    });
   };
   models_.value_mean = [this](const torch::Tensor& s) { return std::get<0>(q_values(s).max(1)); };
 }
@@ -97,16 +93,12 @@ torch::Tensor DynaQAgent::value_samples(const torch::Tensor& states, int64_t k) 
   torch::NoGradGuard no_grad;
   const auto e = static_cast<int64_t>(qs_.size());
   if (e == 1) return std::get<0>(qs_[0]->forward_weight_samples(states, qs_[0]->sample_masks(k, rngs_.dropout)).max(2));
-  torch::Tensor out = torch::empty({k, states.size(0)});
-  for (int64_t j = 0; j < std::min(e, k); ++j) {
-    const torch::Tensor idx = torch::arange(j, k, e, torch::kLong);
+  return scatter_members(e, k, {states.size(0)}, [&](int64_t j, const torch::Tensor& idx) {
     const Mlp& net = qs_[static_cast<size_t>(j)];
-    const torch::Tensor v = net->options().dropout() > 0
-                                ? std::get<0>(net->forward_weight_samples(states, net->sample_masks(idx.size(0), rngs_.dropout)).max(2))
-                                : std::get<0>(net->forward(states).max(1)).unsqueeze(0).expand({idx.size(0), states.size(0)});
-    out.index_copy_(0, idx, v);
-  }
-  return out;
+    return net->options().dropout() > 0
+               ? std::get<0>(net->forward_weight_samples(states, net->sample_masks(idx.size(0), rngs_.dropout)).max(2))
+               : std::get<0>(net->forward(states).max(1)).unsqueeze(0).expand({idx.size(0), states.size(0)});
+  });
 }
 
 Action DynaQAgent::act(const Eigen::VectorXf& observation) {

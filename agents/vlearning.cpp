@@ -38,10 +38,7 @@ VLearningAgent::VLearningAgent(VLearningConfig config, const ObservationSpace& o
   if (!terminal_) throw std::invalid_argument("VLearningAgent: the termination function is not set");
   const VLearningConfig& c = config_;
   const int64_t k = rollout_->options().particles_;
-  // Members of the built-in ensembles (a user's own source counts as one network).
-  const auto members = [](const Params& p) { return p.name() == "ensemble" ? p.integer("e", 2, 64) : int64_t{1}; };
-  const int64_t ef = members(particle_dynamics_registry().params(c.uncertainty));
-  const int64_t ev = members(value_uncertainty_registry().params(c.value_uncertainty));
+  const int64_t ef = dynamics_members(c.uncertainty), ev = value_members(c.value_uncertainty);
   MemoryEstimate{obs.dim, actions.n, c.capacity, k, std::max(c.batch, c.rollout_samples) * actions.n,
                  {{c.model_hidden, c.hidden_layers, ef + 1}, {c.value_hidden, c.hidden_layers, ev}}}
       .check("VLearningAgent");

@@ -133,10 +133,7 @@ int compare_agents_main(int argc, char** argv) {
       run_gnuplot(plot_script, out);
       spdlog::info("wrote {}/returns.png and {}/horizons.png", out, out);
     }
-    if (const std::string failed = failed_runs_report(records); !failed.empty()) {
-      spdlog::error("some runs diverged (their folders hold a FAILED marker):\n{}", failed);
-      return 1;
-    }
+    return report_failures(records);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 2;

@@ -130,10 +130,7 @@ int main(int argc, char** argv) {
       ar::run_gnuplot(plot_script, out);
       spdlog::info("wrote {}/fig1_left.png, fig1_right.png, fig2.png", out);
     }
-    if (const std::string failed = ar::failed_runs_report(records); !failed.empty()) {
-      spdlog::error("some runs diverged (their folders hold a FAILED marker):\n{}", failed);
-      return 1;
-    }
+    return ar::report_failures(records);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 2;

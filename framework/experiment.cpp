@@ -415,6 +415,13 @@ std::string failed_runs_report(const std::vector<RunRecord>& records) {
   return text;
 }
 
+int report_failures(const std::vector<RunRecord>& records) {
+  const std::string failed = failed_runs_report(records);
+  if (failed.empty()) return 0;
+  spdlog::error("some runs diverged (their folders hold a FAILED marker):\n{}", failed);
+  return 1;
+}
+
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
                                       const RunFunction& run) {
   if (options.jobs < 1) throw std::invalid_argument("run_comparison: jobs = " + std::to_string(options.jobs) + " is invalid; expected >= 1");

@@ -138,4 +138,8 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
 /// none failed. Mains print it and exit 1 after writing their outputs.
 std::string failed_runs_report(const std::vector<RunRecord>& records);
 
+/// A main's exit code after its outputs are written: 0 when every run finished; otherwise logs
+/// failed_runs_report as an error and returns 1.
+int report_failures(const std::vector<RunRecord>& records);
+
 }  // namespace ar

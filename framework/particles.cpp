@@ -255,41 +255,22 @@ std::string EnsembleValue::label() const {
   return l;
 }
 
-namespace {
-// Sample indices k = j, j + E, j + 2E, ... of member j among K.
-std::vector<int64_t> member_slots(int64_t member, int64_t members, int64_t k) {
-  std::vector<int64_t> slots;
-  for (int64_t i = member; i < k; i += members) slots.push_back(i);
-  return slots;
-}
-}  // namespace
-
 torch::Tensor EnsembleValue::samples(const torch::Tensor& s, int64_t k, at::Generator& gen) const {
   if (k < 1) throw std::invalid_argument("EnsembleValue::samples: k = " + std::to_string(k) + " is invalid; expected >= 1");
-  const auto e = static_cast<int64_t>(members_.size());
-  torch::Tensor out = torch::empty({k, s.size(0)});
-  for (int64_t j = 0; j < std::min(e, k); ++j) {
-    std::vector<int64_t> slots = member_slots(j, e, k);
-    const auto c = static_cast<int64_t>(slots.size());
+  return scatter_members(static_cast<int64_t>(members_.size()), k, {s.size(0)}, [&](int64_t j, const torch::Tensor& idx) {
+    const int64_t c = idx.size(0);
     const ValueModel& m = members_[static_cast<size_t>(j)];
-    const torch::Tensor v = m->options().dropout() > 0 ? m->samples(s, c, gen) : m->predict(s).unsqueeze(0).expand({c, s.size(0)});
-    out.index_copy_(0, torch::from_blob(slots.data(), {c}, torch::kLong).clone(), v);
-  }
-  return out;
+    return m->options().dropout() > 0 ? m->samples(s, c, gen) : m->predict(s).unsqueeze(0).expand({c, s.size(0)});
+  });
 }
 
 torch::Tensor EnsembleValue::paired_samples(const torch::Tensor& s, at::Generator& gen) const {
-  const auto e = static_cast<int64_t>(members_.size());
-  const int64_t k = s.size(0);
-  torch::Tensor out = torch::empty({k, s.size(1)});
-  for (int64_t j = 0; j < std::min(e, k); ++j) {
-    std::vector<int64_t> slots = member_slots(j, e, k);
-    const torch::Tensor idx = torch::from_blob(slots.data(), {static_cast<int64_t>(slots.size())}, torch::kLong).clone();
-    const ValueModel& m = members_[static_cast<size_t>(j)];
-    const torch::Tensor x = s.index_select(0, idx);
-    out.index_copy_(0, idx, m->options().dropout() > 0 ? m->paired_samples(x, gen) : m->predict(x));
-  }
-  return out;
+  return scatter_members(static_cast<int64_t>(members_.size()), s.size(0), {s.size(1)},
+                         [&](int64_t j, const torch::Tensor& idx) {
+                           const ValueModel& m = members_[static_cast<size_t>(j)];
+                           const torch::Tensor x = s.index_select(0, idx);
+                           return m->options().dropout() > 0 ? m->paired_samples(x, gen) : m->predict(x);
+                         });
 }
 
 torch::Tensor EnsembleValue::predict(const torch::Tensor& s) const {
@@ -378,6 +359,28 @@ std::string canonical_uncertainty(const std::string& label) {
   at::Generator scratch = make_generator(0);
   particle_dynamics_registry().entry(p.name()).make(p, tiny, scratch);
   return p.canonical();
+}
+
+int64_t value_members(const std::string& label) {
+  const Params p = value_uncertainty_registry().params(label);
+  return p.name() == "ensemble" ? p.integer("e", 2, 64) : int64_t{1};
+}
+
+int64_t dynamics_members(const std::string& label) {
+  const Params p = particle_dynamics_registry().params(label);
+  return p.name() == "ensemble" ? p.integer("e", 2, 64) : int64_t{1};
+}
+
+torch::Tensor scatter_members(int64_t members, int64_t k, at::IntArrayRef rest,
+                              const std::function<torch::Tensor(int64_t, const torch::Tensor&)>& member) {
+  std::vector<int64_t> shape{k};
+  shape.insert(shape.end(), rest.begin(), rest.end());
+  torch::Tensor out = torch::empty(shape);
+  for (int64_t j = 0; j < std::min(members, k); ++j) {
+    const torch::Tensor idx = torch::arange(j, k, members, torch::kLong);
+    out.index_copy_(0, idx, member(j, idx));
+  }
+  return out;
 }
 
 }  // namespace ar

@@ -83,6 +83,16 @@ std::unique_ptr<ParticleDynamics> make_particle_dynamics(const std::string& labe
 /// The canonical form of an uncertainty label (throws on a bad one).
 std::string canonical_uncertainty(const std::string& label);
 
+/// Networks behind f's uncertainty source `label`: E for "ensemble:e=E", 1 otherwise (a user's
+/// own source counts as one). Throws std::invalid_argument on an unknown label.
+int64_t dynamics_members(const std::string& label);
+
+/// The ensembles' assignment of K samples to E members: sample k comes from member k mod E.
+/// Returns out [K, rest...] with out[idx_j] = member(j, idx_j) for every member j < min(E, K),
+/// idx_j = (j, j + E, j + 2E, ... < K) as int64 [c_j]; member(j, idx) returns [c_j, rest...].
+torch::Tensor scatter_members(int64_t members, int64_t k, at::IntArrayRef rest,
+                              const std::function<torch::Tensor(int64_t, const torch::Tensor&)>& member);
+
 /// The paper's source: one MC-dropout f with a fixed mask per particle.
 class DropoutDynamics final : public ParticleDynamics {
  public:
@@ -190,6 +200,10 @@ struct ValueSourceSpec {
   double dropout = -1.0;
 };
 ValueSourceSpec value_source_spec(const std::string& label);
+
+/// Networks behind V's uncertainty source `label`: E for "ensemble:e=E", 1 otherwise (a user's
+/// own source counts as one). Throws std::invalid_argument on an unknown label.
+int64_t value_members(const std::string& label);
 
 /// The paper's V: one MC-dropout network.
 class DropoutValue final : public ValueUncertainty {
