@@ -117,10 +117,14 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
   summarize_rollout(sim, active, info);
   if (sim.size() == 0) return;
   const torch::Tensor pick = pick_rows(sim.size(), n_rollout, pick_gen);
+  const int64_t m = pick.size(0);
+  const SimUpdate update = parse_sim_update(rollout.options().sim_update_);
+  if (update.mode == SimUpdate::Mode::kMin && m < update.min_count) return;
+  const double weight = update.mode == SimUpdate::Mode::kWeight ? static_cast<double>(m) / static_cast<double>(n_rollout) : 1.0;
   const torch::Tensor terminal = sim.terminal.index_select(0, pick);
   train(TransitionBatch{sim.states.index_select(0, pick), sim.actions.index_select(0, pick),
                         sim.rewards.index_select(0, pick), sim.next_states.index_select(0, pick), terminal,
-                        torch::zeros_like(terminal)});
+                        torch::zeros_like(terminal), weight});
 }
 
 void check_target_hook(const Rollout& rollout, bool agent_has_hook, const std::string& agent) {

@@ -77,6 +77,8 @@ torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen);
 /// batch's next states (rows whose real transition was terminal do not roll out), fill `info`
 /// (horizon 0 when the strategy is "none"), pick `n_rollout` simulated transitions and hand
 /// them to `train` as a TransitionBatch (terminated = predicted terminal, truncated = false).
+/// The rollout's sim_update_ decides the update: "full" always trains (weight 1), "min:n=N"
+/// skips it when fewer than N were picked, "weight" sets the batch's weight to picked / n_rollout.
 /// Draws the rollout from `rollout_gen`, the pick from `pick_gen`.
 void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const RolloutModels& models,
                         int64_t n_rollout, at::Generator& rollout_gen, at::Generator& pick_gen,

@@ -45,7 +45,7 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
   high_ = torch::from_blob(const_cast<double*>(actions.high.data()), {action_dim_}, torch::kDouble).to(torch::kFloat32);
   model_ = std::make_unique<ModelLearner>(
       config_.model, state_dim_, action_dim_, [](const torch::Tensor& a) { return a.to(torch::kFloat32); },
-      rngs_.model_init);
+      rngs_.model_init, rollout_->options().termination_);
   const MlpOptions ao =
       MlpOptions(state_dim_, action_dim_).hidden(config_.actor_hidden).hidden_layers(config_.hidden_layers).dropout(0.0);
   critic_spec_ = value_source_spec(config_.critic_uncertainty);
@@ -68,7 +68,7 @@ DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const Actio
   }
 
   models_ = model_->rollout_callbacks();
-  models_.terminal = std::move(terminal);
+  models_.terminal = model_->imagined_termination(std::move(terminal));
   models_.policy = [this](const torch::Tensor& s) { return policy(s); };
   models_.value_samples = [this](const torch::Tensor& s, int64_t k) { return value_samples(s, k); };
   // STEVE's candidates bootstrap from what critic_targets bootstraps from: the target networks.
@@ -119,17 +119,19 @@ torch::Tensor DdpgAgent::critic_targets(const torch::Tensor& rewards, const torc
 }
 
 double DdpgAgent::train_step(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
-                             const torch::Tensor& next_states, const torch::Tensor& terminal) {
+                             const torch::Tensor& next_states, const torch::Tensor& terminal, double weight) {
   std::vector<torch::Tensor> ys;
   for (size_t j = 0; j < critics_.size(); ++j) ys.push_back(critic_targets(rewards, next_states, terminal, j));
-  return train_critics(states, actions, ys);
+  return train_critics(states, actions, ys, weight);
 }
 
 double DdpgAgent::train_step_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
-  return train_critics(states, actions, std::vector<torch::Tensor>(critics_.size(), y));
+  return train_critics(states, actions, std::vector<torch::Tensor>(critics_.size(), y), 1.0);
 }
 
-double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys) {
+double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys,
+                                double weight) {
+  const auto weighted = [weight](const torch::Tensor& loss) { return weight == 1.0 ? loss : loss * weight; };
   const torch::Tensor x = torch::cat({states, actions}, -1);
   double critic_loss = 0.0;
   for (size_t j = 0; j < critics_.size(); ++j) {
@@ -140,12 +142,12 @@ double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor
     const torch::Tensor xj = rows.defined() ? x.index_select(0, rows) : x;
     const torch::Tensor yj = rows.defined() ? ys[j].index_select(0, rows) : ys[j];
     const torch::Tensor q = critics_[j]->forward_sampled(xj, rngs_.dropout).squeeze(-1);
-    critic_loss += optimize(*opt_critics_[j], torch::mse_loss(q, yj));
+    critic_loss += optimize(*opt_critics_[j], weighted(torch::mse_loss(q, yj))) / weight;
   }
   // The actor follows the critics' deterministic mean; the critics' gradients from this loss
   // are cleared by their own zero_grad before their next step.
   const torch::Tensor qa = critic_mean(critics_, torch::cat({states, scale(actor_->forward(states))}, -1));
-  optimize(*opt_actor_, -qa.mean());
+  optimize(*opt_actor_, weighted(-qa.mean()));
   soft_update(*actor_target_, *actor_, config_.tau);
   for (size_t j = 0; j < critics_.size(); ++j) soft_update(*critic_targets_[j], *critics_[j], config_.tau);
   return critic_loss / static_cast<double>(critics_.size());
@@ -186,7 +188,7 @@ void DdpgAgent::observe(const Transition& t) {
 UpdateInfo DdpgAgent::update() {
   ++env_steps_;
   const auto train = [this](const TransitionBatch& t) {
-    train_step(t.states, t.actions, t.rewards, t.next_states, t.terminated);
+    train_step(t.states, t.actions, t.rewards, t.next_states, t.terminated, t.weight);
   };
   return dyna_update(env_steps_,
                      DynaParts{*model_, *rollout_, replay_, models_, rngs_, config_.batch, config_.rollout_samples,

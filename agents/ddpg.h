@@ -81,9 +81,10 @@ class DdpgAgent final : public Agent {
   torch::Tensor critic_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
                                const torch::Tensor& terminal, size_t member = 0) const;
   /// One critic step toward critic_targets (dropout on), one actor step on -Q(s, actor(s)),
-  /// then a soft update of both targets. Returns the critic loss.
+  /// both losses weighted by `weight` (TransitionBatch::weight), then a soft update of both
+  /// targets. Returns the unweighted critic loss.
   double train_step(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
-                    const torch::Tensor& next_states, const torch::Tensor& terminal);
+                    const torch::Tensor& next_states, const torch::Tensor& terminal, double weight = 1.0);
   /// The same step with given critic targets y [N] (STEVE's), shared by the critic members.
   double train_step_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
   /// K samples of Q(s, actor(s)): states [B, D] -> [K, B] (MC-dropout mask k, or critic k mod E).
@@ -101,7 +102,8 @@ class DdpgAgent final : public Agent {
  private:
   torch::Tensor scale(const torch::Tensor& raw) const;  // tanh(raw) into [low, high]
   // Member j steps toward ys[j], then the actor step and the soft target updates.
-  double train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys);
+  double train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys,
+                       double weight);
   DdpgConfig config_;
   int64_t state_dim_, action_dim_;
   torch::Tensor low_, high_;

@@ -43,7 +43,8 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
         .check("DynaQAgent");
   }
   model_ = std::make_unique<ModelLearner>(
-      config_.model, state_dim_, n, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init);
+      config_.model, state_dim_, n, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init,
+      rollout_->options().termination_);
   q_spec_ = value_source_spec(config_.q_uncertainty);
   const MlpOptions qo = MlpOptions(state_dim_, n_actions_)
                             .hidden(config_.q_hidden)
@@ -57,7 +58,7 @@ DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const Ac
   }
 
   models_ = model_->rollout_callbacks();
-  models_.terminal = std::move(terminal);
+  models_.terminal = model_->imagined_termination(std::move(terminal));
   models_.policy = [this](const torch::Tensor& s) { return q_values(s).argmax(1); };
   models_.value_samples = [this](const torch::Tensor& s, int64_t k) { return value_samples(s, k); };
   // STEVE's candidates bootstrap from what q_targets bootstraps from: the target network.
@@ -124,25 +125,30 @@ torch::Tensor DynaQAgent::member_rows(int64_t n) {
   return torch::randint(n, {n}, rngs_.dropout, torch::kLong);
 }
 
-double DynaQAgent::train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
+double DynaQAgent::train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y,
+                                double weight) {
   const torch::Tensor rows = member_rows(states.size(0));
   const torch::Tensor s = rows.defined() ? states.index_select(0, rows) : states;
   const torch::Tensor a = rows.defined() ? actions.index_select(0, rows) : actions;
   const torch::Tensor t = rows.defined() ? y.index_select(0, rows) : y;
   const torch::Tensor q_sa = qs_[j]->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
-  return optimize(*opts_[j], torch::mse_loss(q_sa, t));
+  const torch::Tensor loss = torch::mse_loss(q_sa, t);
+  // Reported unweighted, as ValueUncertainty::train does.
+  return weight == 1.0 ? optimize(*opts_[j], loss) : optimize(*opts_[j], loss * weight) / weight;
 }
 
 double DynaQAgent::train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
-                           const torch::Tensor& next_states, const torch::Tensor& terminal) {
+                           const torch::Tensor& next_states, const torch::Tensor& terminal, double weight) {
   double loss = 0.0;
-  for (size_t j = 0; j < qs_.size(); ++j) loss += train_member(j, states, actions, q_targets(rewards, next_states, terminal, j));
+  for (size_t j = 0; j < qs_.size(); ++j) {
+    loss += train_member(j, states, actions, q_targets(rewards, next_states, terminal, j), weight);
+  }
   return loss / static_cast<double>(qs_.size());
 }
 
 double DynaQAgent::train_q_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y) {
   double loss = 0.0;
-  for (size_t j = 0; j < qs_.size(); ++j) loss += train_member(j, states, actions, y);
+  for (size_t j = 0; j < qs_.size(); ++j) loss += train_member(j, states, actions, y, 1.0);
   return loss / static_cast<double>(qs_.size());
 }
 
@@ -151,7 +157,9 @@ UpdateInfo DynaQAgent::update() {
   if (env_steps_ % config_.target_update_every == 0) {
     for (size_t j = 0; j < qs_.size(); ++j) hard_update(*q_targets_[j], *qs_[j]);
   }
-  const auto train = [this](const TransitionBatch& t) { train_q(t.states, t.actions, t.rewards, t.next_states, t.terminated); };
+  const auto train = [this](const TransitionBatch& t) {
+    train_q(t.states, t.actions, t.rewards, t.next_states, t.terminated, t.weight);
+  };
   return dyna_update(env_steps_,
                      DynaParts{*model_, *rollout_, replay_, models_, rngs_, config_.batch, config_.rollout_samples,
                                config_.learning_starts},

@@ -80,10 +80,10 @@ class DynaQAgent final : public Agent {
   /// without dropout.
   torch::Tensor q_targets(const torch::Tensor& rewards, const torch::Tensor& next_states,
                           const torch::Tensor& terminal, size_t member = 0) const;
-  /// One Adam step of every member's Q(s, a) toward its q_targets. actions [N] int64. Returns
-  /// the mean loss.
+  /// One Adam step of every member's Q(s, a) toward its q_targets, the loss weighted by
+  /// `weight` (TransitionBatch::weight). actions [N] int64. Returns the mean unweighted loss.
   double train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,
-                 const torch::Tensor& next_states, const torch::Tensor& terminal);
+                 const torch::Tensor& next_states, const torch::Tensor& terminal, double weight = 1.0);
   /// The same toward given targets y [N] (STEVE's), shared by the members.
   double train_q_on(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
   /// K samples of max_a Q(s, a): states [B, D] -> [K, B] (the rollout's value uncertainty):
@@ -105,8 +105,9 @@ class DynaQAgent final : public Agent {
   int64_t state_dim_, n_actions_;
   RunRngs rngs_;
   std::unique_ptr<ModelLearner> model_;
-  // Member j's one step on rows `rows` (undefined: all) toward targets y [N].
-  double train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y);
+  // Member j's one step toward targets y [N] (on its bootstrap resample), loss weighted by `weight`.
+  double train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y,
+                      double weight);
   // A with-replacement resample of N rows for an ensemble member, undefined when none applies.
   torch::Tensor member_rows(int64_t n);
 

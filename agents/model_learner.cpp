@@ -4,6 +4,7 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <sstream>
 #include <stdexcept>
 
@@ -24,8 +25,9 @@ void ModelLearnerConfig::validate() const {
 }
 
 ModelLearner::ModelLearner(ModelLearnerConfig config, int64_t state_dim, int64_t action_dim,
-                           std::function<torch::Tensor(const torch::Tensor&)> encode, at::Generator& init_gen)
-    : config_((config.validate(), config)), encode_(std::move(encode)) {
+                           std::function<torch::Tensor(const torch::Tensor&)> encode, at::Generator& init_gen,
+                           const std::string& termination)
+    : config_((config.validate(), config)), encode_(std::move(encode)), termination_(canonical_termination(termination)) {
   if (!encode_) throw std::invalid_argument("ModelLearner: the action encoder is not set");
   DynamicsContext context;
   context.state_dim = state_dim;
@@ -39,6 +41,39 @@ ModelLearner::ModelLearner(ModelLearnerConfig config, int64_t state_dim, int64_t
       RewardModelOptions(state_dim, action_dim).hidden(config_.hidden).hidden_layers(config_.hidden_layers).lr(config_.lr),
       init_gen);
   opt_r_ = make_adam(*r_, config_.lr, "r");
+  if (termination_ == "learned") {
+    term_sum_ = torch::zeros({state_dim}, torch::kDouble);
+    term_sum_sq_ = torch::zeros({state_dim}, torch::kDouble);
+    term_ = Mlp(MlpOptions(state_dim, 1).hidden(kTerminationHidden).hidden_layers(config_.hidden_layers).dropout(0.0),
+                init_gen);
+    opt_term_ = make_adam(*term_, config_.lr, "termination");
+  }
+}
+
+TerminationFn ModelLearner::imagined_termination(TerminationFn known) const {
+  if (termination_ == "none") return never_terminal;
+  if (termination_ == "known") {
+    if (!known) throw std::invalid_argument("ModelLearner: termination 'known' needs the env's termination function");
+    return known;
+  }
+  return [this](const torch::Tensor& s) { return termination_probability(s) > 0.5; };
+}
+
+torch::Tensor ModelLearner::termination_probability(const torch::Tensor& next_states) const {
+  if (!term_) throw std::logic_error("ModelLearner::termination_probability: the termination is '" + termination_ + "', not learned");
+  torch::NoGradGuard no_grad;
+  // Weighting the positives by w multiplies the odds the classifier learns by w: dividing them
+  // back out gives the unweighted P, so P > 0.5 is the test that minimizes the error rate.
+  return torch::sigmoid(term_->forward(termination_inputs(next_states)).squeeze(-1) - std::log(positive_weight_));
+}
+
+torch::Tensor ModelLearner::termination_inputs(const torch::Tensor& s) const {
+  // Standardized by the moments of every next state trained on so far: termination tests are
+  // thresholds on a few coordinates (CartPole's angle at 0.21 rad), sharp only in unit scale.
+  const double n = std::max(seen_total_, 1.0);
+  const torch::Tensor mean = term_sum_ / n;
+  const torch::Tensor sd = (term_sum_sq_ / n - mean * mean).clamp_min(0).add(1e-8).sqrt();
+  return ((s.to(torch::kDouble) - mean) / sd).to(torch::kFloat32);
 }
 
 void ModelLearner::maybe_refit(int64_t env_step, const ReplayBuffer& replay) {
@@ -53,6 +88,17 @@ void ModelLearner::train(const TransitionBatch& b, const ReplayBuffer& replay, a
   const torch::Tensor a = encode_(b.actions);
   f_->train(b, a, replay, encode_, gen);
   optimize(*opt_r_, [&] { return r_->loss_backward(b.states, a, b.next_states, b.rewards, gen); });
+  if (term_) {
+    const torch::Tensor y = b.terminated.to(torch::kFloat32);
+    seen_terminal_ += y.sum().item<double>();
+    seen_total_ += static_cast<double>(y.size(0));
+    const torch::Tensor s2 = b.next_states.to(torch::kDouble);
+    term_sum_ += s2.sum(0);
+    term_sum_sq_ += (s2 * s2).sum(0);
+    positive_weight_ = std::clamp((seen_total_ - seen_terminal_) / std::max(seen_terminal_, 1.0), 1.0, 1000.0);
+    const torch::Tensor logits = term_->forward(termination_inputs(b.next_states)).squeeze(-1);
+    optimize(*opt_term_, torch::binary_cross_entropy_with_logits(logits, y, {}, torch::full({1}, positive_weight_)));
+  }
 }
 
 RolloutModels ModelLearner::rollout_callbacks() const {

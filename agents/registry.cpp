@@ -32,6 +32,7 @@ AgentRegistry& agent_registry() {
               v.eps_decay = p.real("eps_decay", 1e-12, 1);
               v.terminal_aware_q = p.integer("terminal_aware_q", 0, 1) == 1;
               v.model_hidden = c.model_hidden;
+              v.refit_dynamics_every = c.refit_dynamics_every;
               v.uncertainty = c.uncertainty;
               v.value_uncertainty = c.value_uncertainty;
               v.rollout = c.rollout;
@@ -62,6 +63,7 @@ AgentRegistry& agent_registry() {
               d.eps_decay = p.real("eps_decay", 1e-12, 1);
               d.target_update_every = p.integer("target_update_every", 1, kBigInt);
               d.model.hidden = c.model_hidden;
+              d.model.refit_every = c.refit_dynamics_every;
               d.model.uncertainty = c.uncertainty;
               d.q_uncertainty = c.value_uncertainty;
               d.rollout = c.rollout;
@@ -90,6 +92,7 @@ AgentRegistry& agent_registry() {
               d.batch = p.integer("batch", 1, 1 << 20);
               d.rollout_samples = p.integer("rollout_samples", 1, 1 << 20);
               d.model.hidden = c.model_hidden;
+              d.model.refit_every = c.refit_dynamics_every;
               d.model.uncertainty = c.uncertainty;
               d.critic_uncertainty = c.value_uncertainty;
               d.rollout = c.rollout;

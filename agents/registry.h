@@ -32,6 +32,8 @@ struct AgentContext {
   int64_t model_hidden = ModelLearnerConfig{}.hidden;
   /// V's, Q's or the critic's uncertainty source label ("dropout", "ensemble:e=5").
   std::string value_uncertainty = "dropout";
+  /// Env steps between refits of f's normalizers (0: never, f sees raw inputs). Default: 100.
+  int64_t refit_dynamics_every = ModelLearnerConfig{}.refit_every;
 };
 
 using AgentRegistry = Registry<Agent, const AgentContext&>;

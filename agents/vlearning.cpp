@@ -51,7 +51,9 @@ VLearningAgent::VLearningAgent(VLearningConfig config, const ObservationSpace& o
   mc.uncertainty = c.uncertainty;
   const int64_t n = n_actions_;
   model_ = std::make_unique<ModelLearner>(
-      mc, state_dim_, n_actions_, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init);
+      mc, state_dim_, n_actions_, [n](const torch::Tensor& a) { return one_hot_actions(a, n); }, rngs_.model_init,
+      rollout_->options().termination_);
+  terminal_ = model_->imagined_termination(std::move(terminal_));
   value_ = make_value_uncertainty(
       c.value_uncertainty,
       ValueModelOptions(state_dim_).hidden(c.value_hidden).hidden_layers(c.hidden_layers).dropout(c.dropout).lr(c.lr),
@@ -108,24 +110,26 @@ torch::Tensor VLearningAgent::value_targets(const torch::Tensor& rewards, const 
 }
 
 double VLearningAgent::train_value(const torch::Tensor& states, const torch::Tensor& rewards,
-                                   const torch::Tensor& next_states, const torch::Tensor& terminal) {
-  return train_value_on(states, value_targets(rewards, next_states, terminal));
+                                   const torch::Tensor& next_states, const torch::Tensor& terminal, double weight) {
+  return train_value_on(states, value_targets(rewards, next_states, terminal), weight);
 }
 
-double VLearningAgent::train_value_on(const torch::Tensor& states, const torch::Tensor& targets) {
-  return value_->train(states, targets, rngs_.dropout);
+double VLearningAgent::train_value_on(const torch::Tensor& states, const torch::Tensor& targets, double weight) {
+  return value_->train(states, targets, rngs_.dropout, weight);
 }
 
 UpdateInfo VLearningAgent::update() {
   ++env_steps_;
   // Algorithm 3, lines 9-19: f, r and V on N real transitions, then V on N_rollout simulated ones.
-  const auto train = [this](const TransitionBatch& t) { train_value(t.states, t.rewards, t.next_states, t.terminated); };
+  const auto train = [this](const TransitionBatch& t) {
+    train_value(t.states, t.rewards, t.next_states, t.terminated, t.weight);
+  };
   return dyna_update(env_steps_,
                      DynaParts{*model_, *rollout_, replay_, models_, rngs_, config_.batch, config_.rollout_samples,
                                config_.learning_starts},
                      train, train,
                      TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
-                                  train_value_on(t.states, y);
+                                  train_value_on(t.states, y, 1.0);
                                 }});
 }
 

@@ -124,8 +124,8 @@ class VLearningAgent final : public Agent {
 
  private:
   double train_value(const torch::Tensor& states, const torch::Tensor& rewards, const torch::Tensor& next_states,
-                     const torch::Tensor& terminal);
-  double train_value_on(const torch::Tensor& states, const torch::Tensor& targets);
+                     const torch::Tensor& terminal, double weight);
+  double train_value_on(const torch::Tensor& states, const torch::Tensor& targets, double weight);
 
   VLearningConfig config_;
   int64_t state_dim_, n_actions_;

@@ -31,6 +31,8 @@ int main(int argc, char** argv) {
   ar::VLearningConfig c;
   c.refit_dynamics_every = 0;
   ar::RolloutFlags rf(c.rollout);
+  ar::SwitchFlags sw;
+  sw.refit_dynamics_every = c.refit_dynamics_every;
 
   app.add_option("--strategy", strategy, "fixed (with --horizon), or any strategy label (fixed5, adaptive, mbpo:h1=5, ...; --list-rules)")
       ->capture_default_str();
@@ -41,13 +43,15 @@ int main(int argc, char** argv) {
   app.add_option("--env", env_id, "environment id")->capture_default_str();
   app.add_option("--threads", threads, "torch intra-op threads")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{256}));
-  ar::add_vlearning_flags(app, c, rf, "env steps between refits of f's normalizers (0: never, as the peer)");
+  ar::add_vlearning_flags(app, c, rf, sw, "env steps between refits of f's normalizers (0: never, as the peer)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
   if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
 
   try {
     ar::configure_logging(log_level);
     ar::configure_threads(threads);
+    sw.resolve(app);
+    sw.apply(c, rf);
     const std::string label = strategy == "fixed" ? "fixed" + std::to_string(horizon) : strategy;
     if (strategy == "fixed" && horizon < 1) {
       throw std::invalid_argument("--horizon " + std::to_string(horizon) + " is invalid; expected >= 1");

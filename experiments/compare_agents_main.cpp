@@ -35,6 +35,7 @@ int compare_agents_main(int argc, char** argv) {
   const int64_t default_hidden = ModelLearnerConfig{}.hidden;
   int64_t model_hidden = default_hidden;
   bool no_plots = false;
+  SwitchFlags sw;
   std::string agents_help = "agent label name[:key=value]...; registered:\n" + agent_registry().describe();
   app.add_option("--agent", agent_label, agents_help)->capture_default_str();
   app.add_option("--env", env_id, "default: CartPole-v1 for discrete-action agents, Pendulum-v1 for ddpg");
@@ -60,13 +61,22 @@ int compare_agents_main(int argc, char** argv) {
   app.add_option("--plot-script", plot_script, "gnuplot script for the curves")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG curves");
   app.add_option("--log-level", log_level, "spdlog level")->capture_default_str();
+  sw.add(app, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
   add_list_rules_flag(app);
   if (const int code = parse_flags(app, argc, argv); code >= 0) return code;
   try {
     configure_logging(log_level);
     configure_threads(1);
+    sw.resolve(app);
+    const std::string agent_name = agent_registry().params(agent_label).name();
+    // terminal_aware_q is V-learning's (its Q is built from V); the flag becomes its label key.
+    if (agent_name == "vlearning" && (app.count("--terminal-aware-q") > 0 || sw.terminal_aware_q == "off")) {
+      agent_label += std::string(":terminal_aware_q=") + (sw.terminal_aware_q == "on" ? "1" : "0");
+    } else if (agent_name != "vlearning" && app.count("--terminal-aware-q") > 0) {
+      throw std::invalid_argument("--terminal-aware-q is V-learning's (Q built from V); agent '" + agent_name +
+                                  "' learns its Q or critic directly; expected --agent vlearning");
+    }
     const std::string agent = canonical_agent(agent_label);
-    const std::string agent_name = agent_registry().params(agent).name();
     const bool ddpg = agent_name == "ddpg";
     if (env_id.empty()) env_id = ddpg ? "Pendulum-v1" : "CartPole-v1";
     // Budgets from docs/results.md: Dyna-Q learns CartPole and Acrobot within 100 episodes, DDPG
@@ -85,13 +95,18 @@ int compare_agents_main(int argc, char** argv) {
     const std::string value_label = canonical_value_uncertainty(value_uncertainty);
     const std::vector<std::string> strategies = parse_strategy_list(strategies_text);
     const auto rollout_for = [&](const std::string& s) {
-      RolloutOptions r = RolloutOptions().strategy(s).particles(particles).max_horizon(max_horizon);
+      RolloutOptions r = RolloutOptions()
+                             .strategy(s)
+                             .particles(particles)
+                             .max_horizon(max_horizon)
+                             .termination(sw.termination)
+                             .sim_update(sw.sim_update);
       r.validate();
       return r;
     };
     const auto make_agent = [&](const std::string& strategy, const Env& e, const RunRngs& rngs) {
       AgentContext c{e.observation_space(), e.action_space(), termination_fn(env), rngs, rollout_for(strategy),
-                     uncertainty_label, model_hidden, value_label};
+                     uncertainty_label, model_hidden, value_label, sw.refit_dynamics_every};
       return agent_registry().make(agent, c);
     };
     // Every agent, strategy and value is checked before anything is written: build each once.
@@ -107,10 +122,13 @@ int compare_agents_main(int argc, char** argv) {
     if (model_hidden != default_hidden) config << "model_hidden " << model_hidden << "\n";
     if (uncertainty_label != "dropout") config << "uncertainty " << uncertainty_label << "\n";
     if (value_label != "dropout") config << "value_uncertainty " << value_label << "\n";
+    config << sw.config_lines(/*skip_vlearning=*/false);
     claim_output_folder(out, config.str());
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) +
-                              ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label + ".";
+                              ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label +
+                              ", preset " + sw.preset + " (rollout termination " + sw.termination + ", refit every " +
+                              std::to_string(sw.refit_dynamics_every) + ", sim update " + sw.sim_update + ").";
     spdlog::info("{} on {}; {}", agent, env, scale);
 
     std::vector<RunSpec> specs;

@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
   bool no_plots = false;
   ar::VLearningConfig c;
   ar::RolloutFlags rf(c.rollout);
+  ar::SwitchFlags sw;
 
   app.add_option("--strategies", strategies_text, ar::strategies_help())->capture_default_str();
   app.add_option("--seeds", seeds, "seeds per strategy (paper: 20)")->capture_default_str()
@@ -51,7 +52,7 @@ int main(int argc, char** argv) {
   app.add_option("--jobs", jobs, "runs in parallel, one torch thread each")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{256}));
   app.add_option("--out", out, "output folder")->capture_default_str();
-  ar::add_vlearning_flags(app, c, rf, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
+  ar::add_vlearning_flags(app, c, rf, sw, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
   app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG figures");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
@@ -60,6 +61,8 @@ int main(int argc, char** argv) {
   try {
     ar::configure_logging(log_level);
     ar::configure_threads(1);
+    sw.resolve(app);
+    sw.apply(c, rf);
     // Validate everything before any run starts or any file is written.
     const std::vector<std::string> strategies = ar::parse_strategy_list(strategies_text);
     const auto config_for = [&](const std::string& strategy) {
@@ -81,7 +84,10 @@ int main(int argc, char** argv) {
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + canonical_env + ", K = " + std::to_string(rf.particles) +
                               ", N = " + std::to_string(c.batch) + ", N_rollout = " + std::to_string(c.rollout_samples) +
-                              ", max horizon " + std::to_string(rf.max_horizon) + ".";
+                              ", max horizon " + std::to_string(rf.max_horizon) + ", preset " + sw.preset +
+                              " (terminal-aware Q " + sw.terminal_aware_q + ", rollout termination " + sw.termination +
+                              ", refit every " + std::to_string(sw.refit_dynamics_every) + ", sim update " +
+                              sw.sim_update + ").";
 
     // The folder must hold runs of this configuration only (seed count and strategy list may grow).
     std::ostringstream config;
@@ -100,6 +106,7 @@ int main(int argc, char** argv) {
       config << "value_uncertainty " << ar::canonical_value_uncertainty(c.value_uncertainty) << "\n";
     }
     if (rf.normalize_decay != ar::RolloutOptions().normalize_decay_) config << "normalize_decay " << rf.normalize_decay << "\n";
+    config << sw.config_lines(/*skip_vlearning=*/true);
     ar::claim_output_folder(out, config.str());
     spdlog::info("{}", scale);
     spdlog::info("strategies: {}; {} jobs; output {}", strategies_text, jobs, out);

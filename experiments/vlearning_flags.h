@@ -18,13 +18,16 @@ namespace ar {
 struct RolloutFlags {
   int64_t particles, max_horizon, normalize_every, normalize_samples;
   double normalize_decay;
+  std::string termination, sim_update;
 
   explicit RolloutFlags(const RolloutOptions& o = RolloutOptions())
       : particles(o.particles_),
         max_horizon(o.max_horizon_),
         normalize_every(o.normalize_every_),
         normalize_samples(o.normalize_samples_),
-        normalize_decay(o.normalize_decay_) {}
+        normalize_decay(o.normalize_decay_),
+        termination(o.termination_),
+        sim_update(o.sim_update_) {}
 
   // The options of `label` with these numbers; throws std::invalid_argument on a bad label or value.
   RolloutOptions options_for(const std::string& label) const {
@@ -34,9 +37,75 @@ struct RolloutFlags {
                            .max_horizon(max_horizon)
                            .normalize_every(normalize_every)
                            .normalize_samples(normalize_samples)
-                           .normalize_decay(normalize_decay);
+                           .normalize_decay(normalize_decay)
+                           .termination(termination)
+                           .sim_update(sim_update);
     o.validate();
     return o;
+  }
+};
+
+// The paper-faithful switches of every main (docs/paper-preset.md): --preset, --terminal-aware-q,
+// --rollout-termination, --sim-update, --refit-dynamics-every. A preset sets every switch the
+// command line does not give.
+struct SwitchFlags {
+  std::string preset = "defaults";
+  std::string terminal_aware_q = "on", termination = "known", sim_update = "full";
+  int64_t refit_dynamics_every = 100;
+
+  void add(CLI::App& app, const std::string& refit_help) {
+    app.add_option("--preset", preset,
+                   "defaults (this framework's agent) or paper (the paper's reading: --terminal-aware-q off "
+                   "--rollout-termination none --refit-dynamics-every 0 --sim-update full; docs/paper-preset.md); "
+                   "explicit flags override it")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"defaults", "paper"}));
+    app.add_option("--terminal-aware-q", terminal_aware_q,
+                   "V-learning's Q zeroes E[V(s')] at predicted-terminal s' (on) or not (off, the paper's Q)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"on", "off"}));
+    app.add_option("--rollout-termination", termination,
+                   "termination test of imagined states: known (the env's), learned (a classifier), none (never)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"known", "learned", "none"}));
+    app.add_option("--sim-update", sim_update,
+                   "the simulated update: full (always), min:n=N (skip when fewer than N picked), weight (loss x "
+                   "picked / N_rollout)")
+        ->capture_default_str();
+    app.add_option("--refit-dynamics-every", refit_dynamics_every, refit_help)
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
+  }
+
+  // After parsing: the preset's value for each switch not given on the command line; checks
+  // --sim-update (throws std::invalid_argument).
+  void resolve(const CLI::App& app) {
+    if (preset == "paper") {
+      if (app.count("--terminal-aware-q") == 0) terminal_aware_q = "off";
+      if (app.count("--rollout-termination") == 0) termination = "none";
+      if (app.count("--refit-dynamics-every") == 0) refit_dynamics_every = 0;
+      if (app.count("--sim-update") == 0) sim_update = "full";
+    }
+    sim_update = parse_sim_update(sim_update).label;
+  }
+
+  // Copies the switches into V-learning's configuration and the rollout flags.
+  void apply(VLearningConfig& c, RolloutFlags& r) const {
+    c.terminal_aware_q = terminal_aware_q == "on";
+    c.refit_dynamics_every = refit_dynamics_every;
+    r.termination = termination;
+    r.sim_update = sim_update;
+  }
+
+  // The config.txt lines of the switches that differ from the defaults (so folders made before
+  // the switches existed resume), terminal_aware_q and refit excepted when `skip_vlearning`.
+  std::string config_lines(bool skip_vlearning) const {
+    std::string s;
+    if (!skip_vlearning && refit_dynamics_every != 100) s += "refit_dynamics_every " + std::to_string(refit_dynamics_every) + "\n";
+    if (termination != "known") s += "rollout_termination " + termination + "\n";
+    if (sim_update != "full") s += "sim_update " + sim_update + "\n";
+    if (preset != "defaults") s += "preset " + preset + "\n";
+    return s;
   }
 };
 
@@ -60,9 +129,11 @@ inline const char* strategies_help() {
          "mbpo:x1=3000:h1=5, random-stop:mean=3, adaptive:norm=running); --list-rules shows them all";
 }
 
-// Adds --particles, --max-horizon, --normalize-every, --normalize-samples and a flag for every
-// open hyperparameter of VLearningConfig, writing into `r` and `c`.
-inline void add_vlearning_flags(CLI::App& app, VLearningConfig& c, RolloutFlags& r, const std::string& refit_help) {
+// Adds --particles, --max-horizon, --normalize-every, --normalize-samples, a flag for every
+// open hyperparameter of VLearningConfig (writing into `r` and `c`) and the switches `sw`
+// (copy them in with sw.resolve and sw.apply after parsing).
+inline void add_vlearning_flags(CLI::App& app, VLearningConfig& c, RolloutFlags& r, SwitchFlags& sw,
+                                const std::string& refit_help) {
   add_list_rules_flag(app);
   app.add_option("--particles", r.particles, "K particles / MC samples")->capture_default_str();
   app.add_option("--max-horizon", r.max_horizon, "cap of adaptive rollouts")->capture_default_str();
@@ -82,7 +153,7 @@ inline void add_vlearning_flags(CLI::App& app, VLearningConfig& c, RolloutFlags&
   app.add_option("--eps-end", c.eps_end, "final epsilon")->capture_default_str();
   app.add_option("--eps-decay", c.eps_decay, "per-episode epsilon decay")->capture_default_str();
   app.add_option("--capacity", c.capacity, "replay capacity")->capture_default_str();
-  app.add_option("--refit-dynamics-every", c.refit_dynamics_every, refit_help)->capture_default_str();
+  sw.add(app, refit_help);
 }
 
 }  // namespace ar

@@ -229,8 +229,8 @@ torch::Tensor DropoutValue::paired_samples(const torch::Tensor& s, at::Generator
   return v_->paired_samples(s, gen);
 }
 torch::Tensor DropoutValue::predict(const torch::Tensor& s) const { return v_->predict(s); }
-double DropoutValue::train(const torch::Tensor& s, const torch::Tensor& y, at::Generator& gen) {
-  return optimize(*opt_, [&] { return v_->loss_backward(s, y, gen); });
+double DropoutValue::train(const torch::Tensor& s, const torch::Tensor& y, at::Generator& gen, double weight) {
+  return optimize(*opt_, [&] { return v_->loss_backward(s, y, gen); }, weight);
 }
 
 EnsembleValue::EnsembleValue(const ValueModelOptions& options, int64_t members, bool bootstrap, at::Generator& init_gen)
@@ -279,18 +279,18 @@ torch::Tensor EnsembleValue::predict(const torch::Tensor& s) const {
   return sum / static_cast<double>(members_.size());
 }
 
-double EnsembleValue::train(const torch::Tensor& s, const torch::Tensor& y, at::Generator& gen) {
+double EnsembleValue::train(const torch::Tensor& s, const torch::Tensor& y, at::Generator& gen, double weight) {
   const int64_t n = s.size(0);
   double loss = 0.0;
   for (size_t j = 0; j < members_.size(); ++j) {
     if (!bootstrap_) {
-      loss += optimize(*opts_[j], [&] { return members_[j]->loss_backward(s, y, gen); });
+      loss += optimize(*opts_[j], [&] { return members_[j]->loss_backward(s, y, gen); }, weight);
       continue;
     }
     // Member j's resample of the minibatch: N rows drawn with replacement.
     const torch::Tensor rows = torch::randint(n, {n}, gen, torch::kLong);
     const torch::Tensor sj = s.index_select(0, rows), yj = y.index_select(0, rows);
-    loss += optimize(*opts_[j], [&] { return members_[j]->loss_backward(sj, yj, gen); });
+    loss += optimize(*opts_[j], [&] { return members_[j]->loss_backward(sj, yj, gen); }, weight);
   }
   return loss / static_cast<double>(members_.size());
 }

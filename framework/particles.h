@@ -173,8 +173,9 @@ class ValueUncertainty {
   virtual torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const = 0;
   /// The mean prediction (dropout off; the members' mean): s [B, D] -> [B].
   virtual torch::Tensor predict(const torch::Tensor& states) const = 0;
-  /// One Adam step per network toward targets [N] on states [N, D]; returns the mean loss.
-  virtual double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) = 0;
+  /// One Adam step per network toward targets [N] on states [N, D], the loss weighted by
+  /// `weight` (> 0; TransitionBatch::weight); returns the mean unweighted loss.
+  virtual double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen, double weight) = 0;
   /// The networks (one for dropout, E for an ensemble).
   virtual std::vector<ValueModel> networks() const = 0;
 };
@@ -213,7 +214,7 @@ class DropoutValue final : public ValueUncertainty {
   torch::Tensor samples(const torch::Tensor& states, int64_t k, at::Generator& gen) const override;
   torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const override;
   torch::Tensor predict(const torch::Tensor& states) const override;
-  double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) override;
+  double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen, double weight) override;
   std::vector<ValueModel> networks() const override { return {v_}; }
 
  private:
@@ -231,7 +232,7 @@ class EnsembleValue final : public ValueUncertainty {
   torch::Tensor samples(const torch::Tensor& states, int64_t k, at::Generator& gen) const override;
   torch::Tensor paired_samples(const torch::Tensor& states, at::Generator& gen) const override;
   torch::Tensor predict(const torch::Tensor& states) const override;
-  double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen) override;
+  double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen, double weight) override;
   std::vector<ValueModel> networks() const override { return members_; }
 
  private:

@@ -79,7 +79,7 @@ void ReplayBuffer::add(const Eigen::VectorXf& s, const Eigen::VectorXf& action, 
 
 TransitionBatch ReplayBuffer::gather(const torch::Tensor& idx) const {
   return TransitionBatch{s_.index_select(0, idx),  a_.index_select(0, idx),    r_.index_select(0, idx),
-                         s2_.index_select(0, idx), term_.index_select(0, idx), trunc_.index_select(0, idx)};
+                         s2_.index_select(0, idx), term_.index_select(0, idx), trunc_.index_select(0, idx), 1.0};
 }
 
 TransitionBatch ReplayBuffer::sample(int64_t n, at::Generator& gen) const {

@@ -35,6 +35,9 @@ struct TransitionBatch {
   torch::Tensor next_states;  ///< [N, D] float32
   torch::Tensor terminated;   ///< [N] bool: s' is terminal, do not bootstrap
   torch::Tensor truncated;    ///< [N] bool: the time limit ended the episode at s'
+  /// Weight of this batch's loss (1 for real batches; under `sim_update = weight` a simulated
+  /// batch of m transitions gets m / N_rollout). Agents scale their loss's gradients by it.
+  double weight = 1.0;
   int64_t size() const { return states.defined() ? states.size(0) : 0; }
 };
 

@@ -230,6 +230,31 @@ void RolloutOptions::validate() const {
   if (!(normalize_decay_ > 0 && normalize_decay_ < 1)) fail("RolloutOptions", "normalize_decay", normalize_decay_, "a value in (0, 1)");
   if (particles_ < 2) fail("RolloutOptions", "particles", particles_, ">= 2 (a variance needs two particles)");
   canonical_strategy(strategy_, RuleContext{particles_, max_horizon_});
+  canonical_termination(termination_);
+  parse_sim_update(sim_update_);
+}
+
+SimUpdate parse_sim_update(const std::string& label) {
+  const Label l = parse_label(label, "sim update");
+  SimUpdate s;
+  if (l.name == "full" || l.name == "weight") {
+    Params(l, {}, "sim update");  // no keys
+    s.mode = l.name == "full" ? SimUpdate::Mode::kFull : SimUpdate::Mode::kWeight;
+  } else if (l.name == "min") {
+    const Params p(l, {{"n", "", "the fewest picked transitions that still get an update"}}, "sim update");
+    if (!p.given("n")) p.fail("n", "a count in [1, 1048576] (min:n=N)");
+    s.mode = SimUpdate::Mode::kMin;
+    s.min_count = p.integer("n", 1, int64_t{1} << 20);
+  } else {
+    throw std::invalid_argument("sim update '" + label + "' is invalid; expected full, min:n=N or weight");
+  }
+  s.label = s.mode == SimUpdate::Mode::kMin ? "min:n=" + std::to_string(s.min_count) : l.name;
+  return s;
+}
+
+std::string canonical_termination(const std::string& mode) {
+  if (mode == "known" || mode == "learned" || mode == "none") return mode;
+  throw std::invalid_argument("rollout termination '" + mode + "' is invalid; expected known, learned or none");
 }
 
 std::string RolloutOptions::label() const { return canonical_strategy(strategy_, RuleContext{particles_, max_horizon_}); }

@@ -227,6 +227,14 @@ struct RolloutOptions {
   /// Record the model/value error estimates at every step even when the rule does not need the
   /// value variance (fixed H). Costs one K-sample V evaluation per step. Default: false.
   bool record_errors_ = false;
+  /// How imagined states are tested for termination (agents build the test): "known" (default:
+  /// the env's own function), "learned" (a classifier trained on the real transitions, the
+  /// model-based option), "none" (never terminal: nothing in Algorithm 3 predicts termination).
+  std::string termination_ = "known";
+  /// The simulated update of the Dyna step (parse_sim_update): "full" (default: one update on the
+  /// picked transitions however few, Algorithm 3 line 19), "min:n=N" (skip the update when fewer
+  /// than N were picked), "weight" (the update's loss weighted by picked / N_rollout).
+  std::string sim_update_ = "full";
 
   RolloutOptions& strategy(std::string v) { strategy_ = std::move(v); return *this; }
   RolloutOptions& max_horizon(int64_t v) { max_horizon_ = v; return *this; }
@@ -236,12 +244,30 @@ struct RolloutOptions {
   RolloutOptions& particles(int64_t v) { particles_ = v; return *this; }
   RolloutOptions& resample(bool v) { resample_ = v; return *this; }
   RolloutOptions& record_errors(bool v) { record_errors_ = v; return *this; }
+  RolloutOptions& termination(std::string v) { termination_ = std::move(v); return *this; }
+  RolloutOptions& sim_update(std::string v) { sim_update_ = std::move(v); return *this; }
   /// Throws std::invalid_argument naming the field (or the label's key) and its value.
   void validate() const;
   /// The canonical strategy label used in file names and tables ("none", "fixed3", "adaptive",
   /// "adaptive-unnorm", "adaptive:c=0.5", ...).
   std::string label() const;
 };
+
+/// The parsed RolloutOptions::sim_update_.
+struct SimUpdate {
+  enum class Mode { kFull, kMin, kWeight };
+  Mode mode = Mode::kFull;
+  /// kMin: the fewest picked transitions that still get an update.
+  int64_t min_count = 0;
+  /// The canonical label ("full", "min:n=8", "weight").
+  std::string label = "full";
+};
+/// Parses "full", "min:n=N" (N in [1, 2^20]) or "weight". Throws std::invalid_argument naming the
+/// label and what was expected.
+SimUpdate parse_sim_update(const std::string& label);
+/// The canonical RolloutOptions::termination_ ("known", "learned", "none"). Throws
+/// std::invalid_argument naming the value and the accepted ones.
+std::string canonical_termination(const std::string& mode);
 
 /// Options whose strategy is `label` (other fields default), validated. Throws
 /// std::invalid_argument naming the label and what was expected.

@@ -62,6 +62,11 @@ Adam::Adam(torch::nn::Module& module, double lr, std::string label)
 
 void Adam::zero_grad() { flat_grad_.zero_(); }
 
+void Adam::scale_gradients(double factor) {
+  torch::NoGradGuard no_grad;
+  flat_grad_.mul_(factor);
+}
+
 void Adam::step() {
   torch::NoGradGuard no_grad;
   const double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
@@ -98,6 +103,19 @@ double optimize(Adam& optimizer, const std::function<double()>& add_gradients) {
   optimizer.zero_grad();
   const double loss = add_gradients();
   check_loss(optimizer, loss);
+  optimizer.step();
+  return loss;
+}
+
+double optimize(Adam& optimizer, const std::function<double()>& add_gradients, double weight) {
+  if (!(weight > 0 && std::isfinite(weight))) {
+    throw std::invalid_argument("optimize: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
+  }
+  if (weight == 1.0) return optimize(optimizer, add_gradients);
+  optimizer.zero_grad();
+  const double loss = add_gradients();
+  check_loss(optimizer, loss);
+  optimizer.scale_gradients(weight);
   optimizer.step();
   return loss;
 }

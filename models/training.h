@@ -51,6 +51,8 @@ class Adam {
   void zero_grad();
   /// One Adam step from the current gradients.
   void step();
+  /// Multiplies every gradient by `factor` (a loss weight applied after the backward pass).
+  void scale_gradients(double factor);
 
   double lr() const { return lr_; }
   const std::string& label() const { return label_; }
@@ -78,6 +80,9 @@ double optimize(Adam& optimizer, const torch::Tensor& loss);
 /// adds d loss / d parameter to the grads and returns the loss), one optimizer step. Returns the
 /// loss; a non-finite one throws DivergenceError before the step.
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients);
+/// The same with the loss weighted by `weight` (> 0, finite): the gradients are scaled by it
+/// before the step, as if the loss had been multiplied by it. Returns the unweighted loss.
+double optimize(Adam& optimizer, const std::function<double()>& add_gradients, double weight);
 
 /// target <- source for every parameter and buffer (same architecture, else std::invalid_argument).
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);

@@ -18,7 +18,7 @@ ar_add_test(framework_tests
           framework/rollout_test.cpp framework/seeding_test.cpp
   LIBS ar::framework)
 ar_add_test(agents_tests
-  SOURCES agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
+  SOURCES agents/agent_util_test.cpp agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
   LIBS ar::agents)
 # Learning checks with small fixed budgets: ctest -L slow runs only these, -LE slow skips them.
 ar_add_test(agents_slow_tests

@@ -24,6 +24,29 @@ std::unique_ptr<VLearningAgent> make_agent(const VLearningConfig& c, uint64_t se
                                           RunRngs(seed));
 }
 
+// Q(s, a) = r + gamma E[V(s')] (1 - terminal(s')) with V = 5 everywhere and an env whose every
+// state is terminal: the zeroing follows terminal_aware_q and the rollout's termination test.
+TEST(VLearning, TerminalAwareQAndRolloutTerminationSwitchTheZeroingAtTerminalStates) {
+  CartPole env;
+  const TerminationFn always = [](const torch::Tensor& s) { return torch::ones({s.size(0)}, torch::kBool); };
+  const auto q_for = [&](bool aware, const std::string& termination) {
+    VLearningConfig c = small_config("none");
+    c.terminal_aware_q = aware;
+    c.rollout.termination(termination);
+    VLearningAgent agent(c, env.observation_space(), env.action_space(), always, RunRngs(0));
+    torch::NoGradGuard g;
+    const Mlp& net = agent.value()->net();
+    net->weight(net->num_linear_layers() - 1).zero_();
+    net->bias(net->num_linear_layers() - 1).fill_(5.0f);
+    return agent.q_values(torch::zeros({3, 4}));
+  };
+  const float g5 = 0.99f * 5.0f;
+  const torch::Tensor aware = q_for(true, "known"), unaware = q_for(false, "known");
+  EXPECT_TRUE(torch::allclose(unaware - aware, torch::full({3, 2}, g5))) << unaware - aware;
+  // Never terminal: nothing is zeroed however aware Q is.
+  EXPECT_TRUE(torch::allclose(q_for(true, "none"), unaware));
+}
+
 TEST(VLearning, ValueTargetsDoNotBootstrapPastTerminalStates) {
   CartPole env;
   auto agent = make_agent(small_config("none"), 0, env);

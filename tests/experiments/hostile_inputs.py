@@ -100,6 +100,31 @@ def main():
         expect_bad("tutorial_agent --bogus", [tutorial, "--bogus"], r"--bogus", tmp)
         expect_bad("tutorial_agent steve", [tutorial, "--strategy", "steve", "--episodes", "1"], r"expands value targets", tmp)
 
+        # The paper-faithful switches (issue 15) are checked like every other flag.
+        expect_bad("paper_cartpole --sim-update min", [paper, "--sim-update", "min", "--out", "r"] + small,
+                   r"sim update 'min'.*n", tmp, out="r")
+        expect_bad("compare_agents --sim-update sometimes", [compare, "--sim-update", "sometimes", "--out", "r"] + small,
+                   r"expected full, min:n=N or weight", tmp, out="r")
+        expect_bad("paper_cartpole --rollout-termination oracle", [paper, "--rollout-termination", "oracle", "--out", "r"] + small,
+                   r"--rollout-termination", tmp, out="r")
+        expect_bad("paper_cartpole --terminal-aware-q maybe", [paper, "--terminal-aware-q", "maybe", "--out", "r"] + small,
+                   r"--terminal-aware-q", tmp, out="r")
+        expect_bad("compare_agents dynaq --terminal-aware-q", [compare, "--agent", "dynaq", "--terminal-aware-q", "off",
+                                                              "--out", "r"] + small,
+                   r"--terminal-aware-q is V-learning's", tmp, out="r")
+        expect_bad("paper_cartpole --preset fancy", [paper, "--preset", "fancy", "--out", "r"] + small, r"--preset", tmp, out="r")
+
+        # --preset paper sets every switch not given, and config.txt records what was used.
+        for extra, want in [([], {"terminal_aware_q 0", "refit_dynamics_every 0", "rollout_termination none", "preset paper"}),
+                            (["--terminal-aware-q", "on", "--rollout-termination", "learned", "--sim-update", "min:n=4"],
+                             {"terminal_aware_q 1", "refit_dynamics_every 0", "rollout_termination learned",
+                              "sim_update min:n=4", "preset paper"})]:
+            out = os.path.join(tmp, "preset" + str(len(extra)))
+            code, text, _ = run([paper, "--preset", "paper", "--strategies", "fixed1", "--out", out] + extra + small, tmp)
+            check(code == 0, f"paper_cartpole --preset paper {' '.join(extra)}: exit 0 (got {code}: {text[-300:]!r})")
+            lines = set(open(os.path.join(out, "config.txt")).read().splitlines())
+            check(want <= lines, f"--preset paper {' '.join(extra)}: config.txt has {sorted(want - lines)}")
+
         # 2. Two invocations on one folder, started at the same moment: one runs, one is refused.
         in_use_seen = 0
         for attempt in range(3):

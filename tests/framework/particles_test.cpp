@@ -184,9 +184,9 @@ TEST(EnsembleValue, EveryMemberLearnsAndTheBootstrapGivesEachItsOwnRows) {
   auto fit = [&](bool bootstrap) {
     at::Generator init = make_generator(5), g = make_generator(6);
     auto e = std::make_unique<EnsembleValue>(value_options(), 2, bootstrap, init);
-    const double first = e->train(s, y, g);
+    const double first = e->train(s, y, g, 1.0);
     double last = first;
-    for (int i = 0; i < 200; ++i) last = e->train(s, y, g);
+    for (int i = 0; i < 200; ++i) last = e->train(s, y, g, 1.0);
     EXPECT_LT(last, 0.2 * first) << bootstrap;
     for (const ValueModel& m : e->networks()) {
       EXPECT_LT(torch::mse_loss(m->predict(s), y).item<double>(), 0.2 * first) << bootstrap;

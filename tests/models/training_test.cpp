@@ -117,5 +117,41 @@ TEST(Optimize, ANonFiniteLossIsADivergenceErrorAndNoStepIsTaken) {
   EXPECT_EQ(opt->steps(), 1);
 }
 
+TEST(Optimize, AWeightedStepEqualsTheStepOnTheScaledLoss) {
+  // Odd steps weighted by w, even ones by 1 (Adam is nearly invariant to a constant scale, so a
+  // constant weight would not show). Powers of two scale exactly: both paths agree bit for bit;
+  // 0.3 agrees to rounding. Unweighted steps end elsewhere.
+  for (double w : {0.5, 0.25, 0.3}) {
+    at::Generator ga = make_generator(7), gb = make_generator(7), gc = make_generator(7), gx = make_generator(8);
+    Mlp a(MlpOptions(5, 2).hidden(16), ga), b(MlpOptions(5, 2).hidden(16), gb), c(MlpOptions(5, 2).hidden(16), gc);
+    auto oa = make_adam(*a, 1e-2), ob = make_adam(*b, 1e-2), oc = make_adam(*c, 1e-2);
+    for (int step = 0; step < 10; ++step) {
+      const double ws = step % 2 == 1 ? w : 1.0;
+      const torch::Tensor x = torch::randn({8, 5}, gx), y = torch::randn({8, 2}, gx);
+      const double la = optimize(*oa, [&] {
+        const torch::Tensor l = torch::mse_loss(a->forward(x), y);
+        l.backward();
+        return l.item<double>();
+      }, ws);
+      const double lb = optimize(*ob, torch::mse_loss(b->forward(x), y) * ws);
+      optimize(*oc, torch::mse_loss(c->forward(x), y));
+      EXPECT_NEAR(la * ws, lb, 1e-6 * lb) << "the weighted optimize reports the unweighted loss";
+    }
+    if (w == 0.3) {
+      EXPECT_TRUE(torch::allclose(oa->flat_parameters(), ob->flat_parameters(), 1e-5, 1e-6)) << w;
+    } else {
+      EXPECT_TRUE(torch::equal(oa->flat_parameters(), ob->flat_parameters())) << w;
+    }
+    EXPECT_GT((oa->flat_parameters() - oc->flat_parameters()).abs().max().item<double>(), 1e-4) << w;
+  }
+  at::Generator g = make_generator(0);
+  Mlp net(MlpOptions(3, 1), g);
+  auto opt = make_adam(*net, 1e-2);
+  for (double bad : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    EXPECT_THROW(optimize(*opt, [] { return 1.0; }, bad), std::invalid_argument) << bad;
+  }
+  EXPECT_EQ(opt->steps(), 0);
+}
+
 }  // namespace
 }  // namespace ar

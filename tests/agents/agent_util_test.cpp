@@ -1,0 +1,155 @@
+// The shared Dyna pieces: the simulated-update modes of learn_from_rollout and the termination
+// tests of imagined states that ModelLearner builds (known, none, learned).
+#include "agents/agent_util.h"
+#include "agents/model_learner.h"
+#include "envs/cartpole.h"
+#include "envs/termination.h"
+#include "framework/seeding.h"
+#include "models/models.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cstdio>
+#include <optional>
+#include <random>
+
+namespace ar {
+namespace {
+
+// s' = s + 1 on every coordinate with zero variance, never terminal: fixed(H) from B active
+// rows gives exactly B x H simulated transitions.
+RolloutModels unit_shift_world() {
+  RolloutModels m;
+  m.policy = [](const torch::Tensor& s) { return torch::ones({s.size(0)}, torch::kLong); };
+  m.encode_action = [](const torch::Tensor& a) { return one_hot_actions(a, 2); };
+  m.sample_particles = [](int64_t, at::Generator&) -> ParticleStep {
+    return [](const torch::Tensor& p, const torch::Tensor&, at::Generator&) { return p + 1; };
+  };
+  m.reward = [](const torch::Tensor& s, const torch::Tensor&, const torch::Tensor&) { return torch::ones({s.size(0)}); };
+  m.value_samples = [](const torch::Tensor& s, int64_t k) { return torch::zeros({k, s.size(0)}); };
+  m.terminal = [](const torch::Tensor& s) { return torch::zeros({s.size(0)}, torch::kBool); };
+  return m;
+}
+
+// A real batch of `rows` transitions whose next states start the rollout.
+TransitionBatch real_batch(int64_t rows) {
+  const torch::Tensor s = torch::zeros({rows, 2});
+  return TransitionBatch{s, torch::zeros({rows}, torch::kLong), torch::zeros({rows}), s,
+                         torch::zeros({rows}, torch::kBool), torch::zeros({rows}, torch::kBool), 1.0};
+}
+
+// Runs learn_from_rollout (fixed3 from 4 rows: 12 simulated transitions, N_rollout 32) under
+// `sim_update`; returns the batch handed to train, or nothing when train was not called.
+std::optional<TransitionBatch> simulated_update(const std::string& sim_update, int64_t n_rollout = 32) {
+  Rollout rollout(RolloutOptions().strategy("fixed3").particles(2).sim_update(sim_update));
+  at::Generator g1 = make_generator(1), g2 = make_generator(2);
+  std::optional<TransitionBatch> got;
+  UpdateInfo info;
+  learn_from_rollout(rollout, real_batch(4), unit_shift_world(), n_rollout, g1, g2,
+                     [&](const TransitionBatch& b) { got = b; }, info);
+  EXPECT_EQ(info.simulated, 12);
+  return got;
+}
+
+TEST(SimUpdate, FullTrainsOnWhateverWasPickedAtWeightOne) {
+  const auto b = simulated_update("full");
+  ASSERT_TRUE(b.has_value());
+  EXPECT_EQ(b->size(), 12);
+  EXPECT_EQ(b->weight, 1.0);
+}
+
+TEST(SimUpdate, MinSkipsTheUpdateBelowItsCountAndTrainsAtIt) {
+  EXPECT_FALSE(simulated_update("min:n=13").has_value());
+  const auto b = simulated_update("min:n=12");
+  ASSERT_TRUE(b.has_value());
+  EXPECT_EQ(b->size(), 12);
+  EXPECT_EQ(b->weight, 1.0);
+}
+
+TEST(SimUpdate, WeightIsPickedOverNRollout) {
+  const auto b = simulated_update("weight");
+  ASSERT_TRUE(b.has_value());
+  EXPECT_DOUBLE_EQ(b->weight, 12.0 / 32.0);
+  // A full pick weighs 1.
+  const auto full = simulated_update("weight", /*n_rollout=*/8);
+  ASSERT_TRUE(full.has_value());
+  EXPECT_EQ(full->size(), 8);
+  EXPECT_EQ(full->weight, 1.0);
+}
+
+TEST(SimUpdate, LabelsAreParsedAndBadOnesNamed) {
+  EXPECT_EQ(parse_sim_update("full").label, "full");
+  EXPECT_EQ(parse_sim_update("weight").mode, SimUpdate::Mode::kWeight);
+  const SimUpdate m = parse_sim_update("min:n=8");
+  EXPECT_EQ(m.mode, SimUpdate::Mode::kMin);
+  EXPECT_EQ(m.min_count, 8);
+  EXPECT_EQ(m.label, "min:n=8");
+  for (const char* bad : {"min", "min:n=0", "min:n=2.5", "weight:n=3", "full:x=1", "sometimes", ""}) {
+    EXPECT_THROW(parse_sim_update(bad), std::invalid_argument) << bad;
+  }
+  try {
+    parse_sim_update("sometimes");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("expected full, min:n=N or weight"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(RolloutOptions().sim_update("min:n=-1").validate(), std::invalid_argument);
+  EXPECT_THROW(RolloutOptions().termination("oracle").validate(), std::invalid_argument);
+}
+
+ModelLearner cartpole_learner(const std::string& termination, at::Generator& g) {
+  return ModelLearner(ModelLearnerConfig{}, 4, 2, [](const torch::Tensor& a) { return one_hot_actions(a, 2); }, g,
+                      termination);
+}
+
+TEST(ImaginedTermination, KnownIsTheEnvsAndNoneIsNever) {
+  at::Generator g = make_generator(0);
+  // Row 0 upright, row 1 past the angle limit, row 2 past the cart limit.
+  const torch::Tensor s = torch::tensor({{0.0f, 0.0f, 0.0f, 0.0f}, {0.0f, 0.0f, 0.3f, 0.0f}, {2.5f, 0.0f, 0.0f, 0.0f}});
+  const ModelLearner known = cartpole_learner("known", g);
+  EXPECT_TRUE(torch::equal(known.imagined_termination(cartpole_terminal)(s), torch::tensor({false, true, true})));
+  EXPECT_THROW(known.termination_probability(s), std::logic_error);
+  const ModelLearner none = cartpole_learner("none", g);
+  EXPECT_FALSE(none.imagined_termination(cartpole_terminal)(s).any().item<bool>());
+  EXPECT_THROW(cartpole_learner("oracle", g), std::invalid_argument);
+}
+
+// Transitions of a uniformly random CartPole policy (about one terminal state in 22).
+ReplayBuffer random_cartpole_transitions(int64_t n, uint64_t seed) {
+  CartPole env;
+  ReplayBuffer replay(ReplayOptions(4).capacity(n));
+  std::mt19937_64 rng(seed);
+  Eigen::VectorXf s = env.reset(seed);
+  while (replay.size() < n) {
+    const int64_t a = static_cast<int64_t>(rng() % 2);
+    const StepResult r = env.step(Action::discrete(a));
+    replay.add(s, a, r.reward, r.observation, r.terminated, r.truncated);
+    s = r.done() ? env.reset() : r.observation;
+  }
+  return replay;
+}
+
+TEST(ImaginedTermination, LearnedClassifierFindsCartPolesFailureTestFromRealTransitions) {
+  at::Generator g = make_generator(3), replay_gen = make_generator(4);
+  ModelLearner learner = cartpole_learner("learned", g);
+  const ReplayBuffer train = random_cartpole_transitions(4000, 1);
+  for (int step = 0; step < 10000; ++step) learner.train(train.sample(32, replay_gen), train, g);
+  const ReplayBuffer test = random_cartpole_transitions(4000, 2);
+  const TransitionBatch all = test.gather(torch::arange(test.size(), torch::kLong));
+  const torch::Tensor predicted = learner.imagined_termination(cartpole_terminal)(all.next_states);
+  const torch::Tensor truth = all.terminated;
+  const double positives = truth.sum().item<double>();
+  ASSERT_GT(positives, 100);
+  const double recall = (predicted & truth).sum().item<double>() / positives;
+  const double false_positive_rate =
+      (predicted & truth.logical_not()).sum().item<double>() / (static_cast<double>(truth.size(0)) - positives);
+  std::printf("learned termination: recall %.4f, false positive rate %.4f\n", recall, false_positive_rate);
+  // Held-out random-policy transitions: most failures found, few upright states called failed
+  // (a false positive ends an imagined trajectory early, so that rate must be small).
+  EXPECT_GT(recall, 0.9) << "false positive rate " << false_positive_rate;
+  EXPECT_LT(false_positive_rate, 0.01) << "recall " << recall;
+}
+
+}  // namespace
+}  // namespace ar
