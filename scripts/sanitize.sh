@@ -9,8 +9,11 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 start=$(date +%s)
 jobs="$(nproc 2>/dev/null || echo 2)"
+# -O1 -g1 (line tables only): full debug info of the torch headers made this build the slowest
+# step of CI (RelWithDebInfo's -O2 -g); line tables keep file:line in sanitizer reports.
 if [ ! -f build-asan/CMakeCache.txt ]; then
-  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAR_SANITIZE=address,undefined -DAR_BUILD_EXPERIMENTS=OFF
+  cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS="-O1 -g1 -DNDEBUG" \
+    -DAR_SANITIZE=address,undefined -DAR_BUILD_EXPERIMENTS=OFF
 fi
 cmake --build build-asan -j "$jobs"
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
