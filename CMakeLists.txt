@@ -33,6 +33,22 @@ find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
+include(GNUInstallDirs)
+
+# Under add_subdirectory the dependencies' imported targets would be visible in this folder
+# only, and the parent's targets that link ar::* could not resolve torch's own (torch_cpu):
+# make them global.
+if(NOT AR_MASTER_PROJECT)
+  foreach(dep torch torch_cpu torch_library c10 Eigen3::Eigen spdlog::spdlog CLI11::CLI11)
+    if(TARGET ${dep})
+      get_target_property(imported ${dep} IMPORTED)
+      get_target_property(aliased ${dep} ALIASED_TARGET)
+      if(imported AND NOT aliased)
+        set_target_properties(${dep} PROPERTIES IMPORTED_GLOBAL TRUE)
+      endif()
+    endif()
+  endforeach()
+endif()
 
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(ArHelpers)
@@ -41,6 +57,7 @@ include(ArHelpers)
 # precompiled header below.
 add_library(ar_deps INTERFACE)
 target_link_libraries(ar_deps INTERFACE torch Eigen3::Eigen spdlog::spdlog)
+set_target_properties(ar_deps PROPERTIES EXPORT_NAME deps)
 
 
 if(AR_USE_PCH)
@@ -62,6 +79,25 @@ if(AR_BUILD_EXPERIMENTS)
   add_subdirectory(experiments)
   add_subdirectory(examples)
 endif()
+
+# The package: `cmake --install build --prefix P` installs the libraries, their headers under
+# P/include/adaptive_rollout, the mains and their gnuplot scripts, and
+# P/lib/cmake/adaptive_rollout, so that find_package(adaptive_rollout CONFIG REQUIRED) gives
+# ar::envs_core, ar::envs, ar::models, ar::framework, ar::agents (and ar::compare_agents).
+include(CMakePackageConfigHelpers)
+set(AR_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/adaptive_rollout)
+install(TARGETS ar_deps ar_envs_core ar_envs ar_models ar_framework ar_agents EXPORT adaptive_rolloutTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+foreach(dir envs models framework agents)
+  install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout/${dir} FILES_MATCHING PATTERN "*.h")
+endforeach()
+install(EXPORT adaptive_rolloutTargets NAMESPACE ar:: DESTINATION ${AR_INSTALL_CMAKEDIR})
+configure_package_config_file(cmake/adaptive_rolloutConfig.cmake.in ${PROJECT_BINARY_DIR}/adaptive_rolloutConfig.cmake
+                              INSTALL_DESTINATION ${AR_INSTALL_CMAKEDIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/adaptive_rolloutConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/adaptive_rolloutConfig.cmake ${PROJECT_BINARY_DIR}/adaptive_rolloutConfigVersion.cmake
+        DESTINATION ${AR_INSTALL_CMAKEDIR})
 
 if(AR_BUILD_TESTS)
   enable_testing()

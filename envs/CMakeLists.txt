@@ -12,7 +12,8 @@ add_library(ar_envs_core STATIC
   registry.cpp
   replay_input.cpp)
 add_library(ar::envs_core ALIAS ar_envs_core)
-target_include_directories(ar_envs_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_include_directories(ar_envs_core PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout>)
+set_target_properties(ar_envs_core PROPERTIES EXPORT_NAME envs_core)
 target_link_libraries(ar_envs_core PUBLIC Eigen3::Eigen)
 # Env steps must round exactly like Gymnasium's Python: no fused multiply-add contraction.
 target_compile_options(ar_envs_core PRIVATE -ffp-contract=off)
@@ -22,6 +23,7 @@ add_library(ar_envs STATIC
   tensor.cpp
   termination.cpp)
 add_library(ar::envs ALIAS ar_envs)
+set_target_properties(ar_envs PROPERTIES EXPORT_NAME envs)
 target_link_libraries(ar_envs PUBLIC ar_envs_core ar_deps)
 ar_set_warnings(ar_envs)
 ar_use_torch_pch(ar_envs)

@@ -71,7 +71,7 @@ class TutorialAgent final : public ar::Agent {
   //     from the rollout); the agent supplies only how Q learns from a batch.
   ar::UpdateInfo update() override {
     const auto train = [this](const ar::TransitionBatch& t) {
-      train_q(t.states, t.actions, t.rewards, t.next_states, t.terminated);
+      train_q(t.states, t.actions, t.rewards, t.next_states, t.terminated, t.weight);
     };
     return ar::dyna_update(++steps_,
                            ar::DynaParts{*model_, rollout_, replay_, callbacks_, rngs_, /*batch=*/32,
@@ -81,14 +81,15 @@ class TutorialAgent final : public ar::Agent {
 
  private:
   void train_q(const torch::Tensor& s, const torch::Tensor& a, const torch::Tensor& r, const torch::Tensor& s2,
-               const torch::Tensor& terminal) {
+               const torch::Tensor& terminal, double weight) {
     torch::Tensor y;
     {
       torch::NoGradGuard no_grad;
       y = r + 0.99 * terminal.logical_not().to(torch::kFloat32) * std::get<0>(q_->forward(s2).max(1));
     }
     const torch::Tensor q_sa = q_->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
-    ar::optimize(*opt_, torch::mse_loss(q_sa, y));
+    // A simulated batch's weight (1 unless the rollout's sim_update is "weight").
+    ar::optimize(*opt_, torch::mse_loss(q_sa, y) * weight);
   }
 
   int64_t n_;
@@ -114,6 +115,8 @@ int main(int argc, char** argv) {
   app.add_option("--env", env_id, "a discrete-action env")->capture_default_str();
   app.add_option("--episodes", episodes, "episodes")->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{1000000}));
   app.add_option("--seed", seed, "seed")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
+  app.set_config("--config", "", "read flags from a TOML file (command-line flags override it)");
+  app.allow_config_extras(CLI::config_extras_mode::error);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -8,16 +8,23 @@ ar_set_warnings(env_replay)
 
 ar_add_main(fit_models fit_models.cpp)
 
+# The default gnuplot scripts live next to the executables' tree, not in the sources: the mains
+# look for <exe dir>/../share/adaptive_rollout/<script> (ar::executable_data_file), which is
+# build/share/... here and share/... under an installed prefix.
+foreach(script plot_paper_cartpole.gp plot_returns.gp)
+  configure_file(${script} ${CMAKE_BINARY_DIR}/share/adaptive_rollout/${script} COPYONLY)
+endforeach()
+
 ar_add_main(paper_cartpole paper_cartpole.cpp)
-target_compile_definitions(paper_cartpole PRIVATE AR_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_paper_cartpole.gp")
 
 # compare_agents' body is a library function, so examples/custom_rule.cpp can register a rule of
 # its own and run the same main.
 add_library(ar_compare_agents STATIC compare_agents_main.cpp)
 target_link_libraries(ar_compare_agents PUBLIC ar::agents ar::framework CLI11::CLI11)
-target_compile_definitions(ar_compare_agents PRIVATE AR_RETURNS_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_returns.gp")
 ar_set_warnings(ar_compare_agents)
 ar_use_torch_pch(ar_compare_agents)
+set_target_properties(ar_compare_agents PROPERTIES EXPORT_NAME compare_agents)
+add_library(ar::compare_agents ALIAS ar_compare_agents)
 ar_add_main(compare_agents compare_agents.cpp)
 target_link_libraries(compare_agents PRIVATE ar_compare_agents)
 
@@ -28,3 +35,10 @@ ar_add_main(bench_vlearning bench_vlearning.cpp)
 find_package(benchmark REQUIRED)
 ar_add_main(bench_micro bench_micro.cpp)
 target_link_libraries(bench_micro PRIVATE benchmark::benchmark)
+
+# Installed with the package: compare_agents' library (a user's main registers its own agents and
+# rules and calls ar::compare_agents_main), the mains and their gnuplot scripts.
+install(TARGETS ar_compare_agents EXPORT adaptive_rolloutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES compare_agents_main.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout/experiments)
+install(TARGETS paper_cartpole compare_agents fit_models env_replay bench_vlearning RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES plot_paper_cartpole.gp plot_returns.gp DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptive_rollout)

@@ -8,6 +8,7 @@
 #include "envs/registry.h"
 #include "envs/termination.h"
 #include "framework/experiment.h"
+#include "framework/io.h"
 #include "framework/particles.h"
 #include "framework/runtime.h"
 #include "framework/seeding.h"
@@ -20,22 +21,19 @@
 #include <filesystem>
 #include <sstream>
 
-#ifndef AR_RETURNS_PLOT_SCRIPT
-#define AR_RETURNS_PLOT_SCRIPT ""
-#endif
-
 namespace ar {
 
 int compare_agents_main(int argc, char** argv) {
   CLI::App app{"Compares rollout strategies for any registered agent (vlearning, dynaq, ddpg, or your own)."};
   std::string agent_label = "dynaq", env_id, strategies_text = "none,fixed1,fixed3,adaptive,adaptive-unnorm";
-  std::string out, log_level = "info", plot_script = AR_RETURNS_PLOT_SCRIPT, uncertainty = "dropout",
+  std::string out, log_level = "info", plot_script = executable_data_file("plot_returns.gp"), uncertainty = "dropout",
               value_uncertainty = "dropout";
   int64_t seeds = 2, first_seed = 0, episodes = 0, jobs = 2, particles = 10, max_horizon = 20;
   const int64_t default_hidden = ModelLearnerConfig{}.hidden;
   int64_t model_hidden = default_hidden;
   bool no_plots = false;
   SwitchFlags sw;
+  sw.terminal_aware_q = "";  // the agent's own unless given (V-learning's only)
   std::string agents_help = "agent label name[:key=value]...; registered:\n" + agent_registry().describe();
   app.add_option("--agent", agent_label, agents_help)->capture_default_str();
   app.add_option("--env", env_id, "default: CartPole-v1 for discrete-action agents, Pendulum-v1 for ddpg");
@@ -67,8 +65,8 @@ int compare_agents_main(int argc, char** argv) {
   try {
     configure_logging(log_level);
     configure_threads(1);
-    sw.resolve(app);
     const std::string agent_name = agent_registry().params(agent_label).name();
+    sw.resolve(app, agent_name == "vlearning");
     // terminal_aware_q is V-learning's (its Q is built from V); the flag becomes its label key.
     if (agent_name == "vlearning" && (app.count("--terminal-aware-q") > 0 || sw.terminal_aware_q == "off")) {
       agent_label += std::string(":terminal_aware_q=") + (sw.terminal_aware_q == "on" ? "1" : "0");
@@ -124,6 +122,7 @@ int compare_agents_main(int argc, char** argv) {
     if (value_label != "dropout") config << "value_uncertainty " << value_label << "\n";
     config << sw.config_lines(/*skip_vlearning=*/false);
     claim_output_folder(out, config.str());
+    write_file_atomic(out + "/config.toml", resolved_config(app));
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) +
                               ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label +

@@ -6,7 +6,7 @@
 namespace ar {
 
 /// Parses argv like the compare_agents executable and runs the comparison. Returns the exit code
-/// (0, or 2 on bad input or a failed run, after printing the reason).
+/// (0; 1 when some runs diverged; 2 on bad input or any other error, after printing the reason).
 int compare_agents_main(int argc, char** argv);
 
 }  // namespace ar

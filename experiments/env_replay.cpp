@@ -12,6 +12,7 @@
 // whose trajectory leaves the finite range).
 #include "envs/registry.h"
 #include "envs/replay_input.h"
+#include "experiments/cli.h"
 
 #include <CLI/CLI.hpp>
 
@@ -33,6 +34,7 @@ int main(int argc, char** argv) {
   app.add_option("--state", state_text, "comma-separated internal state, e.g. 0.01,-0.02,0.03,0.04")->required();
   app.add_option("--actions", actions_text, "comma-separated actions: discrete indices (1,0,1) or pendulum torques (0.5,-2)")->required();
   try {
+    ar::add_config_flag(app);
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);

@@ -90,6 +90,8 @@ int main(int argc, char** argv) {
     const ar::MeanVar vm = v->predict_mc(test.states, particles, rngs.dropout);
     const std::string path = (std::filesystem::path(out) / ("seed_" + std::to_string(seed)) / "curve.csv").string();
     curve.save(path);
+    ar::write_file_atomic((std::filesystem::path(out) / ("seed_" + std::to_string(seed)) / "config.toml").string(),
+                          ar::resolved_config(app));
     spdlog::info("f one-step test MSE {:.3g} vs no-change baseline {:.3g} ({:.1f}x better)", mse, baseline, baseline / mse);
     spdlog::info("MC dropout (K={}): mean var of f {:.3g} per state dim, of untrained V {:.3g}", particles,
                  fm.var.mean().item<double>(), vm.var.mean().item<double>());

@@ -24,15 +24,11 @@
 #include <fstream>
 #include <sstream>
 
-#ifndef AR_PLOT_SCRIPT
-#define AR_PLOT_SCRIPT ""
-#endif
-
 int main(int argc, char** argv) {
   CLI::App app{"The paper's CartPole comparison of rollout strategies with V-learning (Algorithm 3)."};
   std::string strategies_text = "none,fixed1,fixed2,fixed3,fixed5,fixed10,adaptive,adaptive-unnorm";
   std::string env_id = "CartPole-v0", out = "runs/paper_cartpole", log_level = "info";
-  std::string plot_script = AR_PLOT_SCRIPT;
+  std::string plot_script = ar::executable_data_file("plot_paper_cartpole.gp");
   // Small default scale: 2 seeds x 20 episodes took 3 min 49 s on the 2-core machine at commit
   // ac4105b (all 8 strategies, 2 jobs). The paper: --seeds 20 --episodes 200.
   int64_t seeds = 2, episodes = 20, jobs = 2, first_seed = 0;
@@ -108,6 +104,7 @@ int main(int argc, char** argv) {
     if (rf.normalize_decay != ar::RolloutOptions().normalize_decay_) config << "normalize_decay " << rf.normalize_decay << "\n";
     config << sw.config_lines(/*skip_vlearning=*/true);
     ar::claim_output_folder(out, config.str());
+    ar::write_file_atomic(out + "/config.toml", ar::resolved_config(app));
     spdlog::info("{}", scale);
     spdlog::info("strategies: {}; {} jobs; output {}", strategies_text, jobs, out);
 

@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <sstream>
 #include <string>
 
 namespace ar {
@@ -77,14 +78,24 @@ struct SwitchFlags {
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
   }
 
-  // After parsing: the preset's value for each switch not given on the command line; checks
-  // --sim-update (throws std::invalid_argument).
-  void resolve(const CLI::App& app) {
+  // After parsing: the preset's value for each switch not given on the command line (also made
+  // the option's default, so resolved_config writes what was used and reading it back, preset
+  // and all, gives the same switches); checks --sim-update (throws std::invalid_argument).
+  // `vlearning`: whether the agent has terminal_aware_q (compare_agents' other agents do not, and
+  // the preset leaves that switch alone for them).
+  void resolve(CLI::App& app, bool vlearning = true) {
+    const auto set = [&app](const char* flag, auto& field, const auto& value) {
+      if (app.count(flag) > 0) return;
+      field = value;
+      std::ostringstream os;
+      os << value;
+      app.get_option(flag)->default_str(os.str());
+    };
     if (preset == "paper") {
-      if (app.count("--terminal-aware-q") == 0) terminal_aware_q = "off";
-      if (app.count("--rollout-termination") == 0) termination = "none";
-      if (app.count("--refit-dynamics-every") == 0) refit_dynamics_every = 0;
-      if (app.count("--sim-update") == 0) sim_update = "full";
+      if (vlearning) set("--terminal-aware-q", terminal_aware_q, std::string("off"));
+      set("--rollout-termination", termination, std::string("none"));
+      set("--refit-dynamics-every", refit_dynamics_every, int64_t{0});
+      set("--sim-update", sim_update, std::string("full"));
     }
     sim_update = parse_sim_update(sim_update).label;
   }

@@ -75,6 +75,26 @@ std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes) {
   return text;
 }
 
+std::string episodes_jsonl(const RunSpec& run, const std::vector<EpisodeMetrics>& episodes) {
+  const auto json_num = [](double v) { return std::isfinite(v) ? CsvWriter::cell(v) : std::string("null"); };
+  std::string label;
+  for (const char c : run.strategy) {
+    if (c == '"' || c == '\\') label += '\\';
+    label += c;
+  }
+  std::string text;
+  for (const EpisodeMetrics& m : episodes) {
+    text += "{\"strategy\":\"" + label + "\",\"seed\":" + std::to_string(run.seed) +
+            ",\"episode\":" + std::to_string(m.episode) + ",\"return\":" + json_num(m.return_) +
+            ",\"length\":" + std::to_string(m.length) + ",\"mean_horizon\":" + json_num(m.mean_horizon) +
+            ",\"mean_model_error\":" + json_num(m.mean_model_error) +
+            ",\"mean_value_error\":" + json_num(m.mean_value_error) + ",\"wall_seconds\":" + json_num(m.wall_seconds) +
+            ",\"steps_per_s\":" + json_num(m.steps_per_second) + ",\"terminated\":" + (m.terminated ? "true" : "false") +
+            ",\"truncated\":" + (m.truncated ? "true" : "false") + "}\n";
+  }
+  return text;
+}
+
 std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error("read_episodes_csv: cannot open '" + path + "'");
@@ -295,7 +315,7 @@ namespace {
 // Whether `name` is a temporary of write_file_atomic for one of the files a comparison writes:
 // "<file>.tmp.XXXXXX" (mkstemp's six characters).
 bool is_comparison_temporary(const std::string& name) {
-  static const char* files[] = {"config.txt", "aggregate.csv", "summary.md", "episodes.csv", "FAILED"};
+  static const char* files[] = {"config.txt", "aggregate.csv", "summary.md", "episodes.csv", "episodes.jsonl", "FAILED", "config.toml"};
   for (const char* f : files) {
     const std::string prefix = std::string(f) + ".tmp.";
     if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0) return true;
@@ -496,6 +516,9 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
         });
         // A run cut short by another run's failure is incomplete: not written, redone on resume.
         if (static_cast<int64_t>(rec.episodes.size()) != options.episodes) return;
+        // The CSV last: its presence is what marks the run done.
+        write_file_atomic((std::filesystem::path(run_csv_path(options.out, rec.spec)).parent_path() / "episodes.jsonl").string(),
+                          episodes_jsonl(rec.spec, rec.episodes));
         write_file_atomic(run_csv_path(options.out, rec.spec), episodes_csv(rec.episodes));
         ++runs_done;
         spdlog::info("done: {} seed {} ({} episodes)", rec.spec.strategy, rec.spec.seed, rec.episodes.size());

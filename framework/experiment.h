@@ -35,6 +35,10 @@ struct RunRecord {
 /// Per-run CSV: episode,return,length,mean_horizon,mean_model_error,mean_value_error,
 /// wall_seconds,steps_per_s,terminated,truncated (NaN written as "nan").
 std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes);
+/// The same rows as JSON lines, one object per episode with the run's strategy and seed
+/// ({"strategy":"fixed5","seed":0,"episode":0,"return":21,...,"terminated":true,"truncated":false};
+/// non-finite values are null), written as episodes.jsonl next to episodes.csv for pandas/jq.
+std::string episodes_jsonl(const RunSpec& run, const std::vector<EpisodeMetrics>& episodes);
 /// Parses what episodes_csv wrote. Throws std::runtime_error naming the path and line on a
 /// malformed file, and when the file does not exist.
 std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path);

@@ -13,6 +13,12 @@ namespace ar {
 /// file is removed then and an existing `path` is left untouched.
 void write_file_atomic(const std::string& path, const std::string& content);
 
+/// `<dir of the running executable>/../share/adaptive_rollout/<name>`: where the build tree
+/// (build/experiments/x -> build/share/adaptive_rollout/) and an installed prefix (bin/x ->
+/// share/adaptive_rollout/) keep the mains' data files, such as their default gnuplot scripts.
+/// Empty when the executable's path cannot be read (no /proc).
+std::string executable_data_file(const std::string& name);
+
 /// Builds CSV text: a header line and rows of already formatted cells, comma-separated.
 /// Throws std::invalid_argument when a row's cell count differs from the header's.
 class CsvWriter {

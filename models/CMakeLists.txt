@@ -14,7 +14,8 @@ add_library(ar_models STATIC
   kernels/small_mlp_avx2.cpp
   kernels/small_mlp_generic.cpp)
 add_library(ar::models ALIAS ar_models)
-target_include_directories(ar_models PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
+target_include_directories(ar_models PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout>)
+set_target_properties(ar_models PROPERTIES EXPORT_NAME models)
 target_link_libraries(ar_models PUBLIC ar_deps)
 ar_set_warnings(ar_models)
 ar_use_torch_pch(ar_models)

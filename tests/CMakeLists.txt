@@ -26,17 +26,18 @@ ar_add_test(agents_slow_tests
   LIBS ar::agents
   LABELS slow)
 
-# Deterministic random-input drivers (tests/fuzz/fuzz_main.h) for the label grammar and
-# env_replay's parser, a fixed budget each; under -DAR_SANITIZE they run with ASan and UBSan.
-foreach(target fuzz_labels fuzz_env_replay)
+# Deterministic random-input drivers (tests/fuzz/fuzz_main.h) for the label grammar,
+# env_replay's parser and the mains' config-file reader, a fixed budget each; under -DAR_SANITIZE they run with ASan and UBSan.
+foreach(target fuzz_labels fuzz_env_replay fuzz_config)
   add_executable(${target} fuzz/${target}.cpp)
-  target_link_libraries(${target} PRIVATE ar::agents ar::framework)
+  target_link_libraries(${target} PRIVATE ar::agents ar::framework CLI11::CLI11)
   ar_set_warnings(${target})
   ar_use_torch_pch(${target})
 endforeach()
 add_test(NAME fuzz.labels COMMAND fuzz_labels ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/labels.txt 20000 1)
 add_test(NAME fuzz.env_replay COMMAND fuzz_env_replay ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/env_replay.txt 20000 1)
-set_tests_properties(fuzz.labels fuzz.env_replay PROPERTIES LABELS "unit;fuzz" PASS_REGULAR_EXPRESSION "no failure")
+add_test(NAME fuzz.config COMMAND fuzz_config ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/config.txt 5000 1)
+set_tests_properties(fuzz.labels fuzz.env_replay fuzz.config PROPERTIES LABELS "unit;fuzz" PASS_REGULAR_EXPRESSION "no failure")
 
 # env_replay against independent transcriptions of Gymnasium's envs (tests/envs/gym_reference.py).
 if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
@@ -83,6 +84,14 @@ if(AR_BUILD_EXPERIMENTS)
     COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:custom_rule> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/custom_rule_out
             -P ${CMAKE_CURRENT_SOURCE_DIR}/examples/custom_rule.cmake)
   set_tests_properties(examples.custom_rule PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1")
+  # examples/out_of_tree: install to a prefix, build the example project against it, run it.
+  add_test(NAME examples.out_of_tree
+    COMMAND ${CMAKE_COMMAND} -DBUILD=${PROJECT_BINARY_DIR} -DSOURCE=${PROJECT_SOURCE_DIR}
+            -DWORK=${CMAKE_CURRENT_BINARY_DIR}/out_of_tree -P ${CMAKE_CURRENT_SOURCE_DIR}/examples/out_of_tree.cmake)
+  set_tests_properties(examples.out_of_tree PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS "slow" TIMEOUT 900)
+  add_test(NAME examples.add_subdirectory
+    COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/add_subdirectory
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/examples/add_subdirectory.cmake)
 endif()
 
 # Benchmarks in smoke mode: they run and print what they promise; no timing is asserted.

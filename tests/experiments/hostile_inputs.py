@@ -9,6 +9,7 @@ killed writer and redoes runs whose CSV does not validate. Standard library only
 """
 import argparse
 import csv
+import json
 import os
 import re
 import shutil
@@ -124,6 +125,50 @@ def main():
             check(code == 0, f"paper_cartpole --preset paper {' '.join(extra)}: exit 0 (got {code}: {text[-300:]!r})")
             lines = set(open(os.path.join(out, "config.txt")).read().splitlines())
             check(want <= lines, f"--preset paper {' '.join(extra)}: config.txt has {sorted(want - lines)}")
+        # --config: the resolved config.toml of a folder repeats its runs exactly; bad files exit 2.
+        def episodes_without_clock(folder):
+            rows = {}
+            for root, _, files in os.walk(folder):
+                if "episodes.csv" in files:
+                    with open(os.path.join(root, "episodes.csv")) as f:
+                        rows[os.path.relpath(root, folder)] = [
+                            {k: v for k, v in r.items() if k not in ("wall_seconds", "steps_per_s")} for r in csv.DictReader(f)]
+            return rows
+        for exe, extra in [(paper, ["--preset", "paper", "--strategies", "fixed1", "--lr", "0.002"]),
+                           (compare, ["--agent", "dynaq:q_lr=0.002", "--strategies", "none,fixed1", "--sim-update", "weight"])]:
+            name = os.path.basename(exe)
+            first, again = os.path.join(tmp, name + "_cfg1"), os.path.join(tmp, name + "_cfg2")
+            code, text, _ = run([exe, "--out", first] + extra + small, tmp)
+            check(code == 0, f"{name} {' '.join(extra)}: exit 0 (got {code}: {text[-300:]!r})")
+            code, text, _ = run([exe, "--config", os.path.join(first, "config.toml"), "--out", again], tmp)
+            check(code == 0, f"{name} --config <out>/config.toml: exit 0 (got {code}: {text[-300:]!r})")
+            a, b = episodes_without_clock(first), episodes_without_clock(again)
+            check(len(a) > 0 and a == b, f"{name} --config <out>/config.toml repeats the runs bit for bit ({len(a)} runs)")
+        with open(os.path.join(tmp, "bad.toml"), "w") as f:
+            f.write("seeds = 2\nlearning-rate = 0.1\n")
+        expect_bad("paper_cartpole --config with an unknown key", [paper, "--config", "bad.toml", "--out", "r"],
+                   r"learning-rate", tmp, out="r")
+        with open(os.path.join(tmp, "bad2.toml"), "w") as f:
+            f.write("seeds = 0\n")
+        expect_bad("compare_agents --config with a bad value", [compare, "--config", "bad2.toml", "--out", "r"],
+                   r"--seeds.*not in range", tmp, out="r")
+        expect_bad("paper_cartpole --config missing", [paper, "--config", "nope.toml", "--out", "r"], r"nope.toml", tmp, out="r")
+
+        # The default gnuplot scripts are found next to the executables, not in the source tree.
+        for exe, script in [(paper, "plot_paper_cartpole.gp"), (compare, "plot_returns.gp")]:
+            _, text, _ = run([exe, "--help"], tmp)
+            m = re.search(r"--plot-script TEXT=(\S+)", text)
+            check(m is not None and m.group(1).endswith("/share/adaptive_rollout/" + script) and os.path.isfile(m.group(1)),
+                  f"{os.path.basename(exe)}: default --plot-script under share/adaptive_rollout exists ({m and m.group(1)})")
+        # Each run's episodes also as JSON lines, the same rows as its CSV.
+        run_dir = os.path.join(tmp, "preset0", "fixed1", "seed_0")
+        rows = [json.loads(line) for line in open(os.path.join(run_dir, "episodes.jsonl"))]
+        with open(os.path.join(run_dir, "episodes.csv")) as f:
+            csv_rows = list(csv.DictReader(f))
+        check(len(rows) == len(csv_rows) == 2 and all(r["strategy"] == "fixed1" and r["seed"] == 0 for r in rows),
+              "episodes.jsonl: one object per episode with strategy and seed")
+        check(all(float(c["return"]) == r["return"] and int(c["length"]) == r["length"] for r, c in zip(rows, csv_rows)),
+              "episodes.jsonl: returns and lengths equal the CSV's")
 
         # 2. Two invocations on one folder, started at the same moment: one runs, one is refused.
         in_use_seen = 0

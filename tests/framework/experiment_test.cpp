@@ -60,6 +60,20 @@ TEST_F(ExperimentTest, EpisodeCsvRoundTripsExactlyIncludingNaN) {
   EXPECT_TRUE(std::isnan(back[0].mean_horizon));
 }
 
+TEST(EpisodesJsonl, OneObjectPerEpisodeWithNullForNonFiniteValues) {
+  auto episodes = fake_episodes(2, 10.0);
+  episodes[1].mean_value_error = std::numeric_limits<double>::infinity();
+  const std::string text = episodes_jsonl({"adaptive:c=0.5", 3}, episodes);
+  EXPECT_EQ(text,
+            "{\"strategy\":\"adaptive:c=0.5\",\"seed\":3,\"episode\":0,\"return\":10,\"length\":10,"
+            "\"mean_horizon\":null,\"mean_model_error\":0.125,\"mean_value_error\":0.33333333333333331,"
+            "\"wall_seconds\":0.5,\"steps_per_s\":20,\"terminated\":true,\"truncated\":false}\n"
+            "{\"strategy\":\"adaptive:c=0.5\",\"seed\":3,\"episode\":1,\"return\":11,\"length\":11,"
+            "\"mean_horizon\":2.5,\"mean_model_error\":0.125,\"mean_value_error\":null,"
+            "\"wall_seconds\":0.5,\"steps_per_s\":22,\"terminated\":false,\"truncated\":true}\n");
+  EXPECT_NE(episodes_jsonl({"a\"b", 0}, episodes).find("\"a\\\"b\""), std::string::npos) << "quotes are escaped";
+}
+
 TEST_F(ExperimentTest, MalformedOrMissingCsvIsReportedWithPathAndLine) {
   fs::create_directories(dir_);
   const fs::path p = dir_ / "bad.csv";

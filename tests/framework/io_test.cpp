@@ -66,5 +66,16 @@ TEST(CsvWriter, FormatsRowsAndRejectsRaggedOnes) {
   EXPECT_THROW(w.add_row({"1"}), std::invalid_argument);
 }
 
+TEST(ExecutableDataFile, IsShareAdaptiveRolloutBesideTheExecutablesFolder) {
+  const std::string p = executable_data_file("plot_returns.gp");
+  ASSERT_FALSE(p.empty()) << "/proc/self/exe is readable on Linux";
+  const std::string tail = "/share/adaptive_rollout/plot_returns.gp";
+  ASSERT_GE(p.size(), tail.size());
+  EXPECT_EQ(p.substr(p.size() - tail.size()), tail) << p;
+  // build/tests/framework_tests -> build/share/...: one level up from the executable's folder.
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe");
+  EXPECT_EQ(std::filesystem::path(p).parent_path().parent_path().parent_path(), exe.parent_path().parent_path()) << p;
+}
+
 }  // namespace
 }  // namespace ar

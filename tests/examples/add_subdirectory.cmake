@@ -1,0 +1,18 @@
+# A parent project that adds this repository with add_subdirectory and nothing else (no
+# find_package(Torch) of its own) configures and generates: the failure this guards against was
+# "Error evaluating generator expression ... Target torch_cpu not found" at generate time.
+# Configure and generate only: building would recompile the libraries.
+#   cmake -DSOURCE=<repo> -DWORK=<scratch dir> -P add_subdirectory.cmake
+file(REMOVE_RECURSE ${WORK})
+file(WRITE ${WORK}/src/CMakeLists.txt "cmake_minimum_required(VERSION 3.18)
+project(parent LANGUAGES CXX)
+add_subdirectory(${SOURCE} adaptive_rollout)
+add_executable(user main.cpp)
+target_link_libraries(user PRIVATE ar::agents)
+")
+file(WRITE ${WORK}/src/main.cpp "#include \"agents/adaptive_rollout.h\"\nint main() { return 0; }\n")
+execute_process(COMMAND ${CMAKE_COMMAND} -S ${WORK}/src -B ${WORK}/build -DCMAKE_BUILD_TYPE=Release
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "add_subdirectory of the repository failed to configure (exit ${rc}):\n${out}\n${err}")
+endif()
