@@ -10,6 +10,7 @@ endif()
 option(AR_BUILD_TESTS "Build the GoogleTest suites" ${AR_MASTER_PROJECT})
 option(AR_BUILD_EXPERIMENTS "Build the experiment mains" ${AR_MASTER_PROJECT})
 option(AR_WERROR "Treat compiler warnings as errors" OFF)
+option(AR_INSTALL "Add the install rules (headers, libraries, package, mains)" ${AR_MASTER_PROJECT})
 option(AR_USE_PCH "Precompile torch/torch.h once and reuse it in every torch target" ON)
 # e.g. -DAR_SANITIZE=address,undefined (scripts/test.sh builds build-asan so for the unit tests).
 set(AR_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty: none)")
@@ -29,6 +30,13 @@ if(AR_SANITIZE)
   add_link_options(-fsanitize=${AR_SANITIZE})
 endif()
 
+set(AR_DEPENDENCY_TARGETS torch torch_cpu torch_library c10 Eigen3::Eigen spdlog::spdlog CLI11::CLI11)
+set(AR_NEW_DEPENDENCY_TARGETS "")
+foreach(dep ${AR_DEPENDENCY_TARGETS})
+  if(NOT TARGET ${dep})
+    list(APPEND AR_NEW_DEPENDENCY_TARGETS ${dep})
+  endif()
+endforeach()
 find_package(Torch REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
@@ -37,9 +45,10 @@ include(GNUInstallDirs)
 
 # Under add_subdirectory the dependencies' imported targets would be visible in this folder
 # only, and the parent's targets that link ar::* could not resolve torch's own (torch_cpu):
-# make them global.
+# make global those that our find_package calls created (a parent that found them first owns
+# them, and they are visible to it already).
 if(NOT AR_MASTER_PROJECT)
-  foreach(dep torch torch_cpu torch_library c10 Eigen3::Eigen spdlog::spdlog CLI11::CLI11)
+  foreach(dep ${AR_NEW_DEPENDENCY_TARGETS})
     if(TARGET ${dep})
       get_target_property(imported ${dep} IMPORTED)
       get_target_property(aliased ${dep} ALIASED_TARGET)
@@ -84,6 +93,7 @@ endif()
 # P/include/adaptive_rollout, the mains and their gnuplot scripts, and
 # P/lib/cmake/adaptive_rollout, so that find_package(adaptive_rollout CONFIG REQUIRED) gives
 # ar::envs_core, ar::envs, ar::models, ar::framework, ar::agents (and ar::compare_agents).
+if(AR_INSTALL)
 include(CMakePackageConfigHelpers)
 set(AR_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/adaptive_rollout)
 install(TARGETS ar_deps ar_envs_core ar_envs ar_models ar_framework ar_agents EXPORT adaptive_rolloutTargets
@@ -98,6 +108,7 @@ write_basic_package_version_file(${PROJECT_BINARY_DIR}/adaptive_rolloutConfigVer
                                  COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/adaptive_rolloutConfig.cmake ${PROJECT_BINARY_DIR}/adaptive_rolloutConfigVersion.cmake
         DESTINATION ${AR_INSTALL_CMAKEDIR})
+endif()
 
 if(AR_BUILD_TESTS)
   enable_testing()

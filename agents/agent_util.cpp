@@ -85,6 +85,14 @@ void MemoryEstimate::check(const std::string& who, double limit_gib) const {
   throw std::invalid_argument(os.str());
 }
 
+void check_sim_update(const RolloutOptions& rollout, int64_t rollout_samples, const std::string& owner) {
+  const SimUpdate u = parse_sim_update(rollout.sim_update_);
+  if (u.mode == SimUpdate::Mode::kMin && u.min_count > rollout_samples) {
+    throw std::invalid_argument(owner + ": sim_update " + u.label + " is invalid with rollout_samples = " +
+                                std::to_string(rollout_samples) + "; expected min:n=N with N <= rollout_samples");
+  }
+}
+
 torch::Tensor observation_tensor(const Eigen::VectorXf& o) {
   return torch::from_blob(const_cast<float*>(o.data()), {1, o.size()}, torch::kFloat32).clone();
 }

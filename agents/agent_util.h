@@ -63,6 +63,11 @@ struct MemoryEstimate {
   void check(const std::string& who, double limit_gib = 16.0) const;
 };
 
+/// Throws std::invalid_argument naming `owner` when the rollout's sim_update is "min:n=N" with
+/// N > rollout_samples (no pick could reach N: every simulated update would be skipped while the
+/// rollouts are still paid for).
+void check_sim_update(const RolloutOptions& rollout, int64_t rollout_samples, const std::string& owner);
+
 /// An observation [D] as a float32 tensor [1, D] (a copy).
 torch::Tensor observation_tensor(const Eigen::VectorXf& observation);
 

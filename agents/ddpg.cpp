@@ -5,6 +5,8 @@
 
 #include <torch/torch.h>
 
+#include <cmath>
+
 #include <stdexcept>
 
 namespace ar {
@@ -19,6 +21,7 @@ void DdpgConfig::validate() const {
   value_source_spec(critic_uncertainty);
   model.validate();
   rollout.validate();
+  check_sim_update(rollout, rollout_samples, "DdpgConfig");
 }
 
 DdpgAgent::DdpgAgent(DdpgConfig config, const ObservationSpace& obs, const ActionSpace& actions, TerminationFn terminal,
@@ -131,6 +134,9 @@ double DdpgAgent::train_step_on(const torch::Tensor& states, const torch::Tensor
 
 double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys,
                                 double weight) {
+  if (!(weight > 0 && std::isfinite(weight))) {
+    throw std::invalid_argument("DdpgAgent: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
+  }
   const auto weighted = [weight](const torch::Tensor& loss) { return weight == 1.0 ? loss : loss * weight; };
   const torch::Tensor x = torch::cat({states, actions}, -1);
   double critic_loss = 0.0;

@@ -21,6 +21,7 @@ void DynaQConfig::validate() const {
   value_source_spec(q_uncertainty);
   model.validate();
   rollout.validate();
+  check_sim_update(rollout, rollout_samples, "DynaQConfig");
 }
 
 DynaQAgent::DynaQAgent(DynaQConfig config, const ObservationSpace& obs, const ActionSpace& actions,
@@ -127,6 +128,9 @@ torch::Tensor DynaQAgent::member_rows(int64_t n) {
 
 double DynaQAgent::train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y,
                                 double weight) {
+  if (!(weight > 0 && std::isfinite(weight))) {
+    throw std::invalid_argument("DynaQAgent: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
+  }
   const torch::Tensor rows = member_rows(states.size(0));
   const torch::Tensor s = rows.defined() ? states.index_select(0, rows) : states;
   const torch::Tensor a = rows.defined() ? actions.index_select(0, rows) : actions;

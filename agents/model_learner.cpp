@@ -56,7 +56,11 @@ TerminationFn ModelLearner::imagined_termination(TerminationFn known) const {
     if (!known) throw std::invalid_argument("ModelLearner: termination 'known' needs the env's termination function");
     return known;
   }
-  return [this](const torch::Tensor& s) { return termination_probability(s) > 0.5; };
+  // Untrained (nothing seen yet) the classifier's answers are noise: never terminal until then.
+  return [this](const torch::Tensor& s) {
+    if (seen_total_ == 0) return torch::zeros({s.size(0)}, torch::kBool);
+    return termination_probability(s) > 0.5;
+  };
 }
 
 torch::Tensor ModelLearner::termination_probability(const torch::Tensor& next_states) const {
@@ -72,7 +76,7 @@ torch::Tensor ModelLearner::termination_inputs(const torch::Tensor& s) const {
   // thresholds on a few coordinates (CartPole's angle at 0.21 rad), sharp only in unit scale.
   const double n = std::max(seen_total_, 1.0);
   const torch::Tensor mean = term_sum_ / n;
-  const torch::Tensor sd = (term_sum_sq_ / n - mean * mean).clamp_min(0).add(1e-8).sqrt();
+  const torch::Tensor sd = (term_sum_sq_ / n - mean * mean).clamp_min(1e-6).sqrt();
   return ((s.to(torch::kDouble) - mean) / sd).to(torch::kFloat32);
 }
 

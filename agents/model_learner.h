@@ -66,12 +66,14 @@ class ModelLearner {
   /// odds are divided by w again when predicting).
   void train(const TransitionBatch& batch, const ReplayBuffer& replay, at::Generator& dropout_gen);
   /// The termination test for imagined states, [N, D] -> [N] bool: `known` (the env's) under
-  /// "known", never terminal under "none", the classifier's P(terminal) > 0.5 under "learned".
+  /// "known", never terminal under "none", the classifier's P(terminal) > 0.5 under "learned"
+  /// (never terminal before its first training step). The learned test refers to this object
+  /// and must not outlive it.
   TerminationFn imagined_termination(TerminationFn known) const;
   /// The classifier's P(terminal), the class weighting undone: next states [N, D] -> [N].
-  /// Throws std::logic_error unless
-  /// the termination is "learned".
+  /// Throws std::logic_error unless the termination is "learned".
   torch::Tensor termination_probability(const torch::Tensor& next_states) const;
+  /// The termination mode ("known", "learned", "none").
   const std::string& termination() const { return termination_; }
   /// encode_action, sample_particles and reward for the rollout (policy, value_samples and
   /// terminal are the agent's to add).

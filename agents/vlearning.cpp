@@ -21,6 +21,7 @@ void VLearningConfig::validate() const {
   canonical_uncertainty(uncertainty);
   canonical_value_uncertainty(value_uncertainty);
   rollout.validate();
+  check_sim_update(rollout, rollout_samples, "VLearningConfig");
 }
 
 VLearningAgent::VLearningAgent(VLearningConfig config, const ObservationSpace& obs, const ActionSpace& actions,

@@ -12,7 +12,7 @@ ar_add_main(fit_models fit_models.cpp)
 # look for <exe dir>/../share/adaptive_rollout/<script> (ar::executable_data_file), which is
 # build/share/... here and share/... under an installed prefix.
 foreach(script plot_paper_cartpole.gp plot_returns.gp)
-  configure_file(${script} ${CMAKE_BINARY_DIR}/share/adaptive_rollout/${script} COPYONLY)
+  configure_file(${script} ${PROJECT_BINARY_DIR}/share/adaptive_rollout/${script} COPYONLY)
 endforeach()
 
 ar_add_main(paper_cartpole paper_cartpole.cpp)
@@ -38,7 +38,9 @@ target_link_libraries(bench_micro PRIVATE benchmark::benchmark)
 
 # Installed with the package: compare_agents' library (a user's main registers its own agents and
 # rules and calls ar::compare_agents_main), the mains and their gnuplot scripts.
+if(AR_INSTALL)
 install(TARGETS ar_compare_agents EXPORT adaptive_rolloutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(FILES compare_agents_main.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout/experiments)
 install(TARGETS paper_cartpole compare_agents fit_models env_replay bench_vlearning RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES plot_paper_cartpole.gp plot_returns.gp DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptive_rollout)
+endif()

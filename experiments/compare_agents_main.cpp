@@ -67,10 +67,17 @@ int compare_agents_main(int argc, char** argv) {
     configure_threads(1);
     const std::string agent_name = agent_registry().params(agent_label).name();
     sw.resolve(app, agent_name == "vlearning");
-    // terminal_aware_q is V-learning's (its Q is built from V); the flag becomes its label key.
-    if (agent_name == "vlearning" && (app.count("--terminal-aware-q") > 0 || sw.terminal_aware_q == "off")) {
-      agent_label += std::string(":terminal_aware_q=") + (sw.terminal_aware_q == "on" ? "1" : "0");
-    } else if (agent_name != "vlearning" && app.count("--terminal-aware-q") > 0) {
+    // terminal_aware_q is V-learning's (its Q is built from V): the flag, or the preset, becomes
+    // its label key unless the label gives the key itself (then the label wins over the preset).
+    const bool taq_flag = app.count("--terminal-aware-q") > 0;
+    if (agent_name == "vlearning" && agent_registry().params(agent_label).given("terminal_aware_q")) {
+      if (taq_flag) {
+        throw std::invalid_argument("--terminal-aware-q " + sw.terminal_aware_q + " and the agent key terminal_aware_q of '" +
+                                    agent_label + "' are both given; expected one of them");
+      }
+    } else if (agent_name == "vlearning" && sw.terminal_aware_q == "off") {
+      agent_label += ":terminal_aware_q=0";
+    } else if (agent_name != "vlearning" && taq_flag) {
       throw std::invalid_argument("--terminal-aware-q is V-learning's (Q built from V); agent '" + agent_name +
                                   "' learns its Q or critic directly; expected --agent vlearning");
     }
@@ -122,7 +129,7 @@ int compare_agents_main(int argc, char** argv) {
     if (value_label != "dropout") config << "value_uncertainty " << value_label << "\n";
     config << sw.config_lines(/*skip_vlearning=*/false);
     claim_output_folder(out, config.str());
-    write_file_atomic(out + "/config.toml", resolved_config(app));
+    write_file_atomic(out + "/config.toml", resolved_config(app, sw.config_omissions()));
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) +
                               ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label +

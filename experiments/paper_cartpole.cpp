@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
     if (rf.normalize_decay != ar::RolloutOptions().normalize_decay_) config << "normalize_decay " << rf.normalize_decay << "\n";
     config << sw.config_lines(/*skip_vlearning=*/true);
     ar::claim_output_folder(out, config.str());
-    ar::write_file_atomic(out + "/config.toml", ar::resolved_config(app));
+    ar::write_file_atomic(out + "/config.toml", ar::resolved_config(app, sw.config_omissions()));
     spdlog::info("{}", scale);
     spdlog::info("strategies: {}; {} jobs; output {}", strategies_text, jobs, out);
 

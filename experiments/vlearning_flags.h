@@ -10,7 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
-#include <sstream>
+#include <vector>
 #include <string>
 
 namespace ar {
@@ -46,15 +46,32 @@ struct RolloutFlags {
   }
 };
 
-// The paper-faithful switches of every main (docs/paper-preset.md): --preset, --terminal-aware-q,
-// --rollout-termination, --sim-update, --refit-dynamics-every. A preset sets every switch the
-// command line does not give.
+/// The paper-faithful switches of every main (docs/paper-preset.md): --preset, --terminal-aware-q,
+/// --rollout-termination, --sim-update, --refit-dynamics-every. A preset sets every switch the
+/// command line (or the config file) does not give.
 struct SwitchFlags {
-  std::string preset = "defaults";
-  std::string terminal_aware_q = "on", termination = "known", sim_update = "full";
-  int64_t refit_dynamics_every = 100;
+  /// One preset's switch values.
+  struct Values {
+    std::string terminal_aware_q, termination, sim_update;
+    int64_t refit_dynamics_every;
+  };
 
+  std::string preset = "defaults";
+  /// "on"/"off"; compare_agents starts from "" (the agent's own: only V-learning has the switch).
+  std::string terminal_aware_q = VLearningConfig{}.terminal_aware_q ? "on" : "off";
+  std::string termination = RolloutOptions{}.termination_, sim_update = RolloutOptions{}.sim_update_;
+  /// The main's own default (bench_vlearning's is 0, the peer's); set before add().
+  int64_t refit_dynamics_every = VLearningConfig{}.refit_dynamics_every;
+
+  /// The values `name` ("defaults": this main's defaults as they stood when add() ran; "paper").
+  Values preset_values(const std::string& name) const {
+    if (name == "paper") return {"off", "none", "full", 0};
+    return defaults_;
+  }
+
+  /// Adds the five flags to `app`; the current values become the "defaults" preset.
   void add(CLI::App& app, const std::string& refit_help) {
+    defaults_ = {terminal_aware_q, termination, sim_update, refit_dynamics_every};
     app.add_option("--preset", preset,
                    "defaults (this framework's agent) or paper (the paper's reading: --terminal-aware-q off "
                    "--rollout-termination none --refit-dynamics-every 0 --sim-update full; docs/paper-preset.md); "
@@ -78,29 +95,32 @@ struct SwitchFlags {
         ->check(CLI::Range(int64_t{0}, int64_t{1} << 40));
   }
 
-  // After parsing: the preset's value for each switch not given on the command line (also made
-  // the option's default, so resolved_config writes what was used and reading it back, preset
-  // and all, gives the same switches); checks --sim-update (throws std::invalid_argument).
-  // `vlearning`: whether the agent has terminal_aware_q (compare_agents' other agents do not, and
-  // the preset leaves that switch alone for them).
-  void resolve(CLI::App& app, bool vlearning = true) {
-    const auto set = [&app](const char* flag, auto& field, const auto& value) {
-      if (app.count(flag) > 0) return;
-      field = value;
-      std::ostringstream os;
-      os << value;
-      app.get_option(flag)->default_str(os.str());
-    };
-    if (preset == "paper") {
-      if (vlearning) set("--terminal-aware-q", terminal_aware_q, std::string("off"));
-      set("--rollout-termination", termination, std::string("none"));
-      set("--refit-dynamics-every", refit_dynamics_every, int64_t{0});
-      set("--sim-update", sim_update, std::string("full"));
-    }
+  /// After parsing: the preset's value for each switch not given; checks --sim-update (throws
+  /// std::invalid_argument). `vlearning`: whether the agent has terminal_aware_q (compare_agents'
+  /// other agents do not, and the preset leaves that switch alone for them).
+  void resolve(const CLI::App& app, bool vlearning = true) {
+    const Values v = preset_values(preset);
+    if (vlearning && app.count("--terminal-aware-q") == 0 && !v.terminal_aware_q.empty()) terminal_aware_q = v.terminal_aware_q;
+    if (app.count("--rollout-termination") == 0) termination = v.termination;
+    if (app.count("--refit-dynamics-every") == 0) refit_dynamics_every = v.refit_dynamics_every;
+    if (app.count("--sim-update") == 0) sim_update = v.sim_update;
     sim_update = parse_sim_update(sim_update).label;
   }
 
-  // Copies the switches into V-learning's configuration and the rollout flags.
+  /// The config keys resolved_config leaves out: the switches whose value is the preset's own,
+  /// so a written config.toml names the preset and only the real overrides (reading it back with
+  /// another --preset then changes them all).
+  std::vector<std::string> config_omissions() const {
+    const Values v = preset_values(preset);
+    std::vector<std::string> omit;
+    if (terminal_aware_q == v.terminal_aware_q || terminal_aware_q.empty()) omit.push_back("terminal-aware-q");
+    if (termination == v.termination) omit.push_back("rollout-termination");
+    if (sim_update == parse_sim_update(v.sim_update).label) omit.push_back("sim-update");
+    if (refit_dynamics_every == v.refit_dynamics_every) omit.push_back("refit-dynamics-every");
+    return omit;
+  }
+
+  /// Copies the switches into V-learning's configuration and the rollout flags.
   void apply(VLearningConfig& c, RolloutFlags& r) const {
     c.terminal_aware_q = terminal_aware_q == "on";
     c.refit_dynamics_every = refit_dynamics_every;
@@ -108,16 +128,21 @@ struct SwitchFlags {
     r.sim_update = sim_update;
   }
 
-  // The config.txt lines of the switches that differ from the defaults (so folders made before
-  // the switches existed resume), terminal_aware_q and refit excepted when `skip_vlearning`.
+  /// The config.txt lines of the switches in effect that differ from the defaults (so folders
+  /// made before the switches existed resume); terminal_aware_q and refit are left to the
+  /// caller when `skip_vlearning` (paper_cartpole writes them always).
   std::string config_lines(bool skip_vlearning) const {
     std::string s;
-    if (!skip_vlearning && refit_dynamics_every != 100) s += "refit_dynamics_every " + std::to_string(refit_dynamics_every) + "\n";
-    if (termination != "known") s += "rollout_termination " + termination + "\n";
-    if (sim_update != "full") s += "sim_update " + sim_update + "\n";
-    if (preset != "defaults") s += "preset " + preset + "\n";
+    if (!skip_vlearning && refit_dynamics_every != ModelLearnerConfig{}.refit_every) {
+      s += "refit_dynamics_every " + std::to_string(refit_dynamics_every) + "\n";
+    }
+    if (termination != RolloutOptions{}.termination_) s += "rollout_termination " + termination + "\n";
+    if (sim_update != RolloutOptions{}.sim_update_) s += "sim_update " + sim_update + "\n";
     return s;
   }
+
+ private:
+  Values defaults_;
 };
 
 // --list-rules: prints every registered rollout strategy, normalizer and uncertainty source

@@ -116,10 +116,10 @@ def main():
         expect_bad("paper_cartpole --preset fancy", [paper, "--preset", "fancy", "--out", "r"] + small, r"--preset", tmp, out="r")
 
         # --preset paper sets every switch not given, and config.txt records what was used.
-        for extra, want in [([], {"terminal_aware_q 0", "refit_dynamics_every 0", "rollout_termination none", "preset paper"}),
+        for extra, want in [([], {"terminal_aware_q 0", "refit_dynamics_every 0", "rollout_termination none"}),
                             (["--terminal-aware-q", "on", "--rollout-termination", "learned", "--sim-update", "min:n=4"],
                              {"terminal_aware_q 1", "refit_dynamics_every 0", "rollout_termination learned",
-                              "sim_update min:n=4", "preset paper"})]:
+                              "sim_update min:n=4"})]:
             out = os.path.join(tmp, "preset" + str(len(extra)))
             code, text, _ = run([paper, "--preset", "paper", "--strategies", "fixed1", "--out", out] + extra + small, tmp)
             check(code == 0, f"paper_cartpole --preset paper {' '.join(extra)}: exit 0 (got {code}: {text[-300:]!r})")
@@ -144,6 +144,18 @@ def main():
             check(code == 0, f"{name} --config <out>/config.toml: exit 0 (got {code}: {text[-300:]!r})")
             a, b = episodes_without_clock(first), episodes_without_clock(again)
             check(len(a) > 0 and a == b, f"{name} --config <out>/config.toml repeats the runs bit for bit ({len(a)} runs)")
+        # A written config.toml names its preset and only the real overrides: read back with
+        # another --preset, the switches follow that preset.
+        represet = os.path.join(tmp, "represet")
+        code, text, _ = run([paper, "--config", os.path.join(tmp, "paper_cartpole_cfg1", "config.toml"), "--preset", "defaults",
+                             "--out", represet], tmp)
+        check(code == 0, f"--config <paper-preset run> --preset defaults: exit 0 (got {code}: {text[-300:]!r})")
+        lines = set(open(os.path.join(represet, "config.txt")).read().splitlines())
+        check({"terminal_aware_q 1", "refit_dynamics_every 100"} <= lines and not any(l.startswith("rollout_termination") for l in lines),
+              f"--config <paper-preset run> --preset defaults: the defaults' switches ({sorted(lines)})")
+        expect_bad("compare_agents vlearning key and --terminal-aware-q", [compare, "--agent", "vlearning:terminal_aware_q=1",
+                                                                          "--terminal-aware-q", "off", "--out", "r"] + small,
+                   r"both given", tmp, out="r")
         with open(os.path.join(tmp, "bad.toml"), "w") as f:
             f.write("seeds = 2\nlearning-rate = 0.1\n")
         expect_bad("paper_cartpole --config with an unknown key", [paper, "--config", "bad.toml", "--out", "r"],

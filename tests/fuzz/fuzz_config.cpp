@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
       f.c.validate();
     }
     // What the mains write back must read back to the same values.
-    const std::string written = ar::resolved_config(f.app);
+    const std::string written = ar::resolved_config(f.app, f.sw.config_omissions());
     Flags g;
     try {
       g.parse(written);
@@ -66,7 +66,8 @@ int main(int argc, char** argv) {
     g.sw.resolve(g.app);
     if (g.strategies != f.strategies || g.seeds != f.seeds || g.episodes != f.episodes || g.out != f.out ||
         g.no_plots != f.no_plots || g.c.lr != f.c.lr || g.rf.particles != f.rf.particles ||
-        g.sw.sim_update != f.sw.sim_update || g.sw.preset != f.sw.preset || g.sw.termination != f.sw.termination) {
+        g.sw.sim_update != f.sw.sim_update || g.sw.preset != f.sw.preset || g.sw.termination != f.sw.termination ||
+        g.sw.terminal_aware_q != f.sw.terminal_aware_q || g.sw.refit_dynamics_every != f.sw.refit_dynamics_every) {
       throw std::logic_error("the resolved config reads back to other values:\n" + written);
     }
   });
