@@ -10,7 +10,7 @@
 namespace ar {
 
 /// --config FILE: the main's flags from a TOML file (key = value, keys are the long flag names
-// without "--"); flags given on the command line override it, and a key the main does not have
+/// without "--"); flags given on the command line override it, and a key the main does not have
 /// is an error. Every main's output folder gets the resolved config.toml (resolved_config), so
 /// `--config <out>/config.toml --out <elsewhere>` repeats a run.
 inline void add_config_flag(CLI::App& app) {
