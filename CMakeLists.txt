@@ -12,6 +12,8 @@ option(AR_BUILD_EXPERIMENTS "Build the experiment mains" ${AR_MASTER_PROJECT})
 option(AR_WERROR "Treat compiler warnings as errors" OFF)
 option(AR_INSTALL "Add the install rules (headers, libraries, package, mains)" ${AR_MASTER_PROJECT})
 option(AR_USE_PCH "Precompile torch/torch.h once and reuse it in every torch target" ON)
+option(AR_TEST_PER_CASE "Register every TEST as its own ctest test (OFF: each test executable runs as a few gtest shards)" ON)
+option(AR_SLOW_TESTS "Build the learning checks (tests labelled slow)" ON)
 # e.g. -DAR_SANITIZE=address,undefined (scripts/test.sh builds build-asan so for the unit tests).
 set(AR_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list for every target (empty: none)")
 

@@ -126,7 +126,7 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
   if (sim.size() == 0) return;
   const torch::Tensor pick = pick_rows(sim.size(), n_rollout, pick_gen);
   const int64_t m = pick.size(0);
-  const SimUpdate update = parse_sim_update(rollout.options().sim_update_);
+  const SimUpdate& update = rollout.sim_update();
   if (update.mode == SimUpdate::Mode::kMin && m < update.min_count) return;
   const double weight = update.mode == SimUpdate::Mode::kWeight ? static_cast<double>(m) / static_cast<double>(n_rollout) : 1.0;
   const torch::Tensor terminal = sim.terminal.index_select(0, pick);

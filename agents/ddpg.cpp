@@ -134,10 +134,6 @@ double DdpgAgent::train_step_on(const torch::Tensor& states, const torch::Tensor
 
 double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor& actions, const std::vector<torch::Tensor>& ys,
                                 double weight) {
-  if (!(weight > 0 && std::isfinite(weight))) {
-    throw std::invalid_argument("DdpgAgent: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
-  }
-  const auto weighted = [weight](const torch::Tensor& loss) { return weight == 1.0 ? loss : loss * weight; };
   const torch::Tensor x = torch::cat({states, actions}, -1);
   double critic_loss = 0.0;
   for (size_t j = 0; j < critics_.size(); ++j) {
@@ -148,12 +144,12 @@ double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor
     const torch::Tensor xj = rows.defined() ? x.index_select(0, rows) : x;
     const torch::Tensor yj = rows.defined() ? ys[j].index_select(0, rows) : ys[j];
     const torch::Tensor q = critics_[j]->forward_sampled(xj, rngs_.dropout).squeeze(-1);
-    critic_loss += optimize(*opt_critics_[j], weighted(torch::mse_loss(q, yj))) / weight;
+    critic_loss += optimize(*opt_critics_[j], torch::mse_loss(q, yj), weight);
   }
   // The actor follows the critics' deterministic mean; the critics' gradients from this loss
   // are cleared by their own zero_grad before their next step.
   const torch::Tensor qa = critic_mean(critics_, torch::cat({states, scale(actor_->forward(states))}, -1));
-  optimize(*opt_actor_, weighted(-qa.mean()));
+  optimize(*opt_actor_, -qa.mean(), weight);
   soft_update(*actor_target_, *actor_, config_.tau);
   for (size_t j = 0; j < critics_.size(); ++j) soft_update(*critic_targets_[j], *critics_[j], config_.tau);
   return critic_loss / static_cast<double>(critics_.size());

@@ -128,17 +128,12 @@ torch::Tensor DynaQAgent::member_rows(int64_t n) {
 
 double DynaQAgent::train_member(size_t j, const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& y,
                                 double weight) {
-  if (!(weight > 0 && std::isfinite(weight))) {
-    throw std::invalid_argument("DynaQAgent: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
-  }
   const torch::Tensor rows = member_rows(states.size(0));
   const torch::Tensor s = rows.defined() ? states.index_select(0, rows) : states;
   const torch::Tensor a = rows.defined() ? actions.index_select(0, rows) : actions;
   const torch::Tensor t = rows.defined() ? y.index_select(0, rows) : y;
   const torch::Tensor q_sa = qs_[j]->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
-  const torch::Tensor loss = torch::mse_loss(q_sa, t);
-  // Reported unweighted, as ValueUncertainty::train does.
-  return weight == 1.0 ? optimize(*opts_[j], loss) : optimize(*opts_[j], loss * weight) / weight;
+  return optimize(*opts_[j], torch::mse_loss(q_sa, t), weight);
 }
 
 double DynaQAgent::train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,

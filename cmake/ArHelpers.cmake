@@ -22,6 +22,9 @@ endfunction()
 
 # Adds a GoogleTest executable `name` from the given sources, linked to the listed libraries,
 # with every TEST registered in ctest. Usage: ar_add_test(name SOURCES a.cpp b.cpp LIBS ar::envs)
+# With AR_TEST_PER_CASE OFF the executable is registered as two gtest shards (name.shard0/1)
+# instead: a process per TEST costs ~2.6 s of start-up and leak check under the sanitizers,
+# which was 85% of the sanitizer ctest time (199 processes).
 function(ar_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -33,9 +36,17 @@ function(ar_add_test name)
   if(NOT ARG_LABELS)
     set(ARG_LABELS unit)
   endif()
-  gtest_discover_tests(${name}
-    DISCOVERY_TIMEOUT 60
-    PROPERTIES LABELS "${ARG_LABELS}")
+  if(AR_TEST_PER_CASE)
+    gtest_discover_tests(${name}
+      DISCOVERY_TIMEOUT 60
+      PROPERTIES LABELS "${ARG_LABELS}")
+  else()
+    foreach(shard 0 1)
+      add_test(NAME ${name}.shard${shard} COMMAND ${name})
+      set_tests_properties(${name}.shard${shard} PROPERTIES LABELS "${ARG_LABELS}"
+        ENVIRONMENT "GTEST_TOTAL_SHARDS=2;GTEST_SHARD_INDEX=${shard}")
+    endforeach()
+  endif()
 endfunction()
 
 # A main (experiment, benchmark or example) linked to the whole library and CLI11.

@@ -89,7 +89,7 @@ class TutorialAgent final : public ar::Agent {
     }
     const torch::Tensor q_sa = q_->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
     // A simulated batch's weight (1 unless the rollout's sim_update is "weight").
-    ar::optimize(*opt_, torch::mse_loss(q_sa, y) * weight);
+    ar::optimize(*opt_, torch::mse_loss(q_sa, y), weight);
   }
 
   int64_t n_;

@@ -292,6 +292,7 @@ Rollout::Rollout(RolloutOptions options) : options_((options.validate(), std::mo
   norm_ = make_normalizer(options_.strategy_, options_);
   unrefreshed_ = std::make_unique<UnrefreshedNormalizer>(rule_->name());
   label_ = options_.label();
+  sim_update_ = parse_sim_update(options_.sim_update_);
 }
 
 Rollout::Rollout(RolloutOptions options, std::unique_ptr<HorizonRule> rule, std::unique_ptr<VarianceNormalizer> norm)
@@ -300,6 +301,7 @@ Rollout::Rollout(RolloutOptions options, std::unique_ptr<HorizonRule> rule, std:
   if (options_.particles_ < 2) fail("RolloutOptions", "particles", options_.particles_, ">= 2 (a variance needs two particles)");
   unrefreshed_ = std::make_unique<UnrefreshedNormalizer>(rule_->name());
   label_ = rule_->name();
+  sim_update_ = parse_sim_update(options_.sim_update_);
 }
 
 void Rollout::on_env_step(int64_t env_step, const ReplayBuffer& replay, const RolloutModels& models,

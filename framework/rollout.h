@@ -342,6 +342,8 @@ class Rollout {
   std::string label() const { return label_; }
 
   const RolloutOptions& options() const { return options_; }
+  /// options().sim_update_, parsed once at construction.
+  const SimUpdate& sim_update() const { return sim_update_; }
   const HorizonRule& rule() const { return *rule_; }
   HorizonRule& rule() { return *rule_; }
   const VarianceNormalizer& normalizer() const { return *norm_; }
@@ -358,6 +360,7 @@ class Rollout {
   std::unique_ptr<VarianceNormalizer> norm_;
   std::unique_ptr<VarianceNormalizer> unrefreshed_;  // built once, with the rule's name
   std::string label_;
+  SimUpdate sim_update_;
 };
 
 }  // namespace ar

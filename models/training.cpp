@@ -22,6 +22,12 @@ std::string lr_text(double lr) {
   return os.str();
 }
 
+void check_weight(double weight) {
+  if (!(weight > 0 && std::isfinite(weight))) {
+    throw std::invalid_argument("optimize: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
+  }
+}
+
 void check_loss(const Adam& optimizer, double loss) {
   if (std::isfinite(loss)) return;
   std::ostringstream os;
@@ -99,6 +105,17 @@ double optimize(Adam& optimizer, const torch::Tensor& loss) {
   return value;
 }
 
+double optimize(Adam& optimizer, const torch::Tensor& loss, double weight) {
+  check_weight(weight);
+  if (weight == 1.0) return optimize(optimizer, loss);
+  optimizer.zero_grad();
+  (loss * weight).backward();
+  const double value = loss.item<double>();
+  check_loss(optimizer, value);
+  optimizer.step();
+  return value;
+}
+
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients) {
   optimizer.zero_grad();
   const double loss = add_gradients();
@@ -108,9 +125,7 @@ double optimize(Adam& optimizer, const std::function<double()>& add_gradients) {
 }
 
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients, double weight) {
-  if (!(weight > 0 && std::isfinite(weight))) {
-    throw std::invalid_argument("optimize: weight = " + std::to_string(weight) + " is invalid; expected a finite value > 0");
-  }
+  check_weight(weight);
   if (weight == 1.0) return optimize(optimizer, add_gradients);
   optimizer.zero_grad();
   const double loss = add_gradients();

@@ -76,6 +76,10 @@ std::unique_ptr<Adam> make_adam(torch::nn::Module& module, double lr, std::strin
 /// non-finite loss throws DivergenceError ("<label> loss") before the step, so the parameters
 /// stay as they were.
 double optimize(Adam& optimizer, const torch::Tensor& loss);
+/// The same with the loss weighted by `weight` (> 0, finite, else std::invalid_argument): the
+/// step follows d (weight x loss) / d parameter. Returns the unweighted loss. weight == 1 is the
+/// plain overload exactly.
+double optimize(Adam& optimizer, const torch::Tensor& loss, double weight);
 /// zero_grad, `add_gradients()` (a hand-written backward such as ValueModel::loss_backward, which
 /// adds d loss / d parameter to the grads and returns the loss), one optimizer step. Returns the
 /// loss; a non-finite one throws DivergenceError before the step.

@@ -21,10 +21,12 @@ ar_add_test(agents_tests
   SOURCES agents/agent_util_test.cpp agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
   LIBS ar::agents)
 # Learning checks with small fixed budgets: ctest -L slow runs only these, -LE slow skips them.
-ar_add_test(agents_slow_tests
-  SOURCES agents/agents_learning_test.cpp agents/vlearning_learning_test.cpp
-  LIBS ar::agents
-  LABELS slow)
+if(AR_SLOW_TESTS)
+  ar_add_test(agents_slow_tests
+    SOURCES agents/agents_learning_test.cpp agents/vlearning_learning_test.cpp
+    LIBS ar::agents
+    LABELS slow)
+endif()
 
 # Deterministic random-input drivers (tests/fuzz/fuzz_main.h) for the label grammar,
 # env_replay's parser and the mains' config-file reader, a fixed budget each; under -DAR_SANITIZE they run with ASan and UBSan.

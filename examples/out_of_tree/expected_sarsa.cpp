@@ -77,7 +77,7 @@ class ExpectedSarsa final : public ar::Agent {
       y = t.rewards + gamma_ * t.terminated.logical_not().to(torch::kFloat32) * (pi * q2).sum(1);
     }
     const torch::Tensor q_sa = q_->forward_sampled(t.states, rngs_.dropout).gather(1, t.actions.unsqueeze(1)).squeeze(1);
-    ar::optimize(*opt_, torch::mse_loss(q_sa, y) * t.weight);
+    ar::optimize(*opt_, torch::mse_loss(q_sa, y), t.weight);
   }
 
   int64_t n_;

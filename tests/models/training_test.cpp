@@ -120,11 +120,14 @@ TEST(Optimize, ANonFiniteLossIsADivergenceErrorAndNoStepIsTaken) {
 TEST(Optimize, AWeightedStepEqualsTheStepOnTheScaledLoss) {
   // Odd steps weighted by w, even ones by 1 (Adam is nearly invariant to a constant scale, so a
   // constant weight would not show). Powers of two scale exactly: both paths agree bit for bit;
-  // 0.3 agrees to rounding. Unweighted steps end elsewhere.
+  // 0.3 agrees to rounding. Unweighted steps end elsewhere. The tensor overload (d) is the
+  // scaled loss's step exactly.
   for (double w : {0.5, 0.25, 0.3}) {
-    at::Generator ga = make_generator(7), gb = make_generator(7), gc = make_generator(7), gx = make_generator(8);
-    Mlp a(MlpOptions(5, 2).hidden(16), ga), b(MlpOptions(5, 2).hidden(16), gb), c(MlpOptions(5, 2).hidden(16), gc);
-    auto oa = make_adam(*a, 1e-2), ob = make_adam(*b, 1e-2), oc = make_adam(*c, 1e-2);
+    at::Generator ga = make_generator(7), gb = make_generator(7), gc = make_generator(7), gd = make_generator(7),
+                  gx = make_generator(8);
+    Mlp a(MlpOptions(5, 2).hidden(16), ga), b(MlpOptions(5, 2).hidden(16), gb), c(MlpOptions(5, 2).hidden(16), gc),
+        d(MlpOptions(5, 2).hidden(16), gd);
+    auto oa = make_adam(*a, 1e-2), ob = make_adam(*b, 1e-2), oc = make_adam(*c, 1e-2), od = make_adam(*d, 1e-2);
     for (int step = 0; step < 10; ++step) {
       const double ws = step % 2 == 1 ? w : 1.0;
       const torch::Tensor x = torch::randn({8, 5}, gx), y = torch::randn({8, 2}, gx);
@@ -135,8 +138,11 @@ TEST(Optimize, AWeightedStepEqualsTheStepOnTheScaledLoss) {
       }, ws);
       const double lb = optimize(*ob, torch::mse_loss(b->forward(x), y) * ws);
       optimize(*oc, torch::mse_loss(c->forward(x), y));
+      const double ld = optimize(*od, torch::mse_loss(d->forward(x), y), ws);
       EXPECT_NEAR(la * ws, lb, 1e-6 * lb) << "the weighted optimize reports the unweighted loss";
+      EXPECT_NEAR(la, ld, 1e-6 * la) << "both weighted overloads report the unweighted loss";
     }
+    EXPECT_TRUE(torch::equal(ob->flat_parameters(), od->flat_parameters())) << w;
     if (w == 0.3) {
       EXPECT_TRUE(torch::allclose(oa->flat_parameters(), ob->flat_parameters(), 1e-5, 1e-6)) << w;
     } else {
@@ -149,6 +155,9 @@ TEST(Optimize, AWeightedStepEqualsTheStepOnTheScaledLoss) {
   auto opt = make_adam(*net, 1e-2);
   for (double bad : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
     EXPECT_THROW(optimize(*opt, [] { return 1.0; }, bad), std::invalid_argument) << bad;
+    EXPECT_THROW(optimize(*opt, torch::mse_loss(net->forward(torch::ones({2, 3})), torch::zeros({2, 1})), bad),
+                 std::invalid_argument)
+        << bad;
   }
   EXPECT_EQ(opt->steps(), 0);
 }
