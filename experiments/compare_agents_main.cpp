@@ -13,6 +13,7 @@
 #include "framework/runtime.h"
 #include "framework/seeding.h"
 #include "experiments/cli.h"
+#include "experiments/sweep_flags.h"
 #include "experiments/vlearning_flags.h"
 
 #include <CLI/CLI.hpp>
@@ -33,6 +34,7 @@ int compare_agents_main(int argc, char** argv) {
   int64_t model_hidden = default_hidden;
   bool no_plots = false;
   SwitchFlags sw;
+  SweepFlags sweep;
   sw.terminal_aware_q = "";  // the agent's own unless given (V-learning's only)
   std::string agents_help = "agent label name[:key=value]...; registered:\n" + agent_registry().describe();
   app.add_option("--agent", agent_label, agents_help)->capture_default_str();
@@ -56,6 +58,7 @@ int compare_agents_main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{4096}));
   app.add_option("--out", out, "output folder (default: runs/compare_<agent>_<env>)");
+  sweep.add(app);
   app.add_option("--plot-script", plot_script, "gnuplot script for the curves")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG curves");
   app.add_option("--log-level", log_level, "spdlog level")->capture_default_str();
@@ -94,6 +97,7 @@ int compare_agents_main(int argc, char** argv) {
                                   agent_name + " needs " + (ddpg ? "continuous" : "discrete") + " ones");
     }
     if (out.empty()) out = "runs/compare_" + agent_name + "_" + env;
+    const Shard shard = sweep.resolve();
     check_plain_path(out, "--out");
     if (!no_plots) check_plot_prerequisites(plot_script, "--plot-script");
     const std::string uncertainty_label = canonical_uncertainty(uncertainty);
@@ -128,8 +132,6 @@ int compare_agents_main(int argc, char** argv) {
     if (uncertainty_label != "dropout") config << "uncertainty " << uncertainty_label << "\n";
     if (value_label != "dropout") config << "value_uncertainty " << value_label << "\n";
     config << sw.config_lines(/*skip_vlearning=*/false);
-    claim_output_folder(out, config.str());
-    write_file_atomic(out + "/config.toml", resolved_config(app, sw.config_omissions()));
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) +
                               ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label +
@@ -137,13 +139,18 @@ int compare_agents_main(int argc, char** argv) {
                               std::to_string(sw.refit_dynamics_every) + ", sim update " + sw.sim_update + ").";
     spdlog::info("{} on {}; {}", agent, env, scale);
 
-    std::vector<RunSpec> specs;
-    for (int64_t s = 0; s < seeds; ++s)
-      for (const std::string& strategy : strategies) specs.push_back({strategy, static_cast<uint64_t>(first_seed + s)});
-    ComparisonOptions options;
-    options.out = out;
-    options.jobs = jobs;
-    options.episodes = episodes;
+    SweepOptions options;
+    options.comparison.out = out;
+    options.comparison.jobs = jobs;
+    options.comparison.episodes = episodes;
+    options.comparison.shard = shard;
+    options.comparison.cost = [&](const RunSpec& spec) { return estimated_run_cost(rollout_for(spec.strategy)); };
+    options.aggregate_only = sweep.aggregate_only;
+    options.config_text = config.str();
+    options.config_toml = resolved_config(app, joined(sw.config_omissions(), SweepFlags::omissions()));
+    options.title = agent + " on " + env;
+    options.scale = scale;
+    if (!no_plots) options.plot_script = plot_script;
     const auto run = [&](const RunSpec& spec, const EpisodeCallback& on_episode) {
       std::unique_ptr<Env> e = make_env(env);
       const RunRngs rngs(spec.seed);
@@ -151,13 +158,7 @@ int compare_agents_main(int argc, char** argv) {
       std::unique_ptr<Agent> a = make_agent(spec.strategy, *e, rngs);
       return train(*e, *a, loop, on_episode);
     };
-    const auto records = run_comparison(specs, options, run);
-    std::printf("%s", write_comparison_outputs(records, strategies, out, agent + " on " + env, scale).c_str());
-    if (!no_plots) {
-      run_gnuplot(plot_script, out);
-      spdlog::info("wrote {}/returns.png and {}/horizons.png", out, out);
-    }
-    return report_failures(records);
+    return run_sweep(strategies, first_seed, seeds, options, run);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 2;

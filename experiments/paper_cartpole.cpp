@@ -13,6 +13,7 @@
 #include "framework/runtime.h"
 #include "framework/seeding.h"
 #include "experiments/cli.h"
+#include "experiments/sweep_flags.h"
 #include "experiments/vlearning_flags.h"
 
 #include <CLI/CLI.hpp>
@@ -36,6 +37,7 @@ int main(int argc, char** argv) {
   ar::VLearningConfig c;
   ar::RolloutFlags rf(c.rollout);
   ar::SwitchFlags sw;
+  ar::SweepFlags sweep;
 
   app.add_option("--strategies", strategies_text, ar::strategies_help())->capture_default_str();
   app.add_option("--seeds", seeds, "seeds per strategy (paper: 20)")->capture_default_str()
@@ -48,6 +50,7 @@ int main(int argc, char** argv) {
   app.add_option("--jobs", jobs, "runs in parallel, one torch thread each")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{256}));
   app.add_option("--out", out, "output folder")->capture_default_str();
+  sweep.add(app);
   ar::add_vlearning_flags(app, c, rf, sw, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
   app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG figures");
@@ -75,6 +78,7 @@ int main(int argc, char** argv) {
       ar::VLearningAgent(config_for(s), env->observation_space(), env->action_space(), ar::termination_fn(canonical_env),
                          ar::RunRngs(0));
     }
+    const ar::Shard shard = sweep.resolve();
     ar::check_plain_path(out, "--out");
     if (!no_plots) ar::check_plot_prerequisites(plot_script, "--plot-script");
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
@@ -103,20 +107,20 @@ int main(int argc, char** argv) {
     }
     if (rf.normalize_decay != ar::RolloutOptions().normalize_decay_) config << "normalize_decay " << rf.normalize_decay << "\n";
     config << sw.config_lines(/*skip_vlearning=*/true);
-    ar::claim_output_folder(out, config.str());
-    ar::write_file_atomic(out + "/config.toml", ar::resolved_config(app, sw.config_omissions()));
-    spdlog::info("{}", scale);
-    spdlog::info("strategies: {}; {} jobs; output {}", strategies_text, jobs, out);
-
-    std::vector<ar::RunSpec> specs;
-    for (int64_t s = 0; s < seeds; ++s) {
-      for (const std::string& strategy : strategies) specs.push_back({strategy, static_cast<uint64_t>(first_seed + s)});
-    }
-    ar::ComparisonOptions options;
-    options.out = out;
-    options.jobs = jobs;
-    options.episodes = episodes;
-
+    spdlog::info("strategies: {}; {} jobs; output {}{}", strategies_text, jobs, out,
+                 shard.whole() ? "" : "; shard " + shard.label());
+    ar::SweepOptions options;
+    options.comparison.out = out;
+    options.comparison.jobs = jobs;
+    options.comparison.episodes = episodes;
+    options.comparison.shard = shard;
+    options.comparison.cost = [&](const ar::RunSpec& spec) { return ar::estimated_run_cost(config_for(spec.strategy).rollout); };
+    options.aggregate_only = sweep.aggregate_only;
+    options.config_text = config.str();
+    options.config_toml = ar::resolved_config(app, ar::joined(sw.config_omissions(), ar::SweepFlags::omissions()));
+    options.title = "V-learning on " + canonical_env;
+    options.scale = scale;
+    if (!no_plots) options.plot_script = plot_script;
     const auto run = [&](const ar::RunSpec& spec, const ar::EpisodeCallback& on_episode) {
       std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
       const ar::RunRngs rngs(spec.seed);
@@ -124,17 +128,7 @@ int main(int argc, char** argv) {
                                ar::termination_fn(canonical_env), rngs);
       return ar::train(*env, agent, ar::LoopOptions().episodes(episodes).env_seed(rngs.env_seed), on_episode);
     };
-    const std::vector<ar::RunRecord> records = ar::run_comparison(specs, options, run);
-
-    const std::string summary =
-        ar::write_comparison_outputs(records, strategies, out, "V-learning on " + canonical_env, scale);
-    spdlog::info("wrote {}/aggregate.csv and {}/summary.md", out, out);
-    std::printf("%s", summary.c_str());
-    if (!no_plots) {
-      ar::run_gnuplot(plot_script, out);
-      spdlog::info("wrote {}/fig1_left.png, fig1_right.png, fig2.png", out);
-    }
-    return ar::report_failures(records);
+    return ar::run_sweep(strategies, first_seed, seeds, options, run);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 2;

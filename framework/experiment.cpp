@@ -288,6 +288,8 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
         "summed over the strategy's runs (compute time, not wall time of the parallel experiment).\n";
   const std::string failures = failed_runs_report(runs);
   if (!failures.empty()) md += "\n**Failed runs** (diverged; not in the means above):\n\n" + failures;
+  const std::string missing = missing_runs_report(runs);
+  if (!missing.empty()) md += "\n**Missing runs** (not complete on disk yet; not in the means above):\n\n" + missing;
   return md;
 }
 
@@ -323,38 +325,70 @@ bool is_comparison_temporary(const std::string& name) {
   return false;
 }
 
-// Removes what write_file_atomic leaves when killed between write and rename, in the places a
-// comparison writes: <out> and <out>/<strategy>/seed_<n>/. Nothing else is touched (--out may be
-// a folder with other files in it).
-void remove_stale_temporaries(const std::filesystem::path& out) {
+// Removes from `dir` what write_file_atomic leaves when killed between write and rename (of the
+// files a comparison writes; with `only`, of that file only). Nothing else is touched (--out may
+// be a folder with other files in it).
+void remove_stale_temporaries_in(const std::filesystem::path& dir, const std::string& only = "") {
   std::error_code ec;
-  auto sweep = [&](const std::filesystem::path& dir) {
-    for (auto it = std::filesystem::directory_iterator(dir, ec); !ec && it != std::filesystem::end(it); it.increment(ec)) {
-      if (it->is_regular_file(ec) && is_comparison_temporary(it->path().filename().string())) {
-        spdlog::warn("removing {}, left by an interrupted write", it->path().string());
-        std::filesystem::remove(it->path(), ec);
-      }
-    }
-  };
-  sweep(out);
-  for (auto s = std::filesystem::directory_iterator(out, ec); !ec && s != std::filesystem::end(s); s.increment(ec)) {
-    if (!s->is_directory(ec)) continue;
-    for (auto r = std::filesystem::directory_iterator(s->path(), ec); !ec && r != std::filesystem::end(r); r.increment(ec)) {
-      if (r->is_directory(ec) && r->path().filename().string().rfind("seed_", 0) == 0) sweep(r->path());
+  for (auto it = std::filesystem::directory_iterator(dir, ec); !ec && it != std::filesystem::end(it); it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (it->is_regular_file(ec) && is_comparison_temporary(name) && (only.empty() || name.rfind(only + ".tmp.", 0) == 0)) {
+      spdlog::warn("removing {}, left by an interrupted write", it->path().string());
+      std::filesystem::remove(it->path(), ec);
     }
   }
 }
+
+// The same in <out> and every <out>/<strategy>/seed_<n>/.
+void remove_stale_temporaries(const std::filesystem::path& out) {
+  std::error_code ec;
+  remove_stale_temporaries_in(out);
+  for (auto s = std::filesystem::directory_iterator(out, ec); !ec && s != std::filesystem::end(s); s.increment(ec)) {
+    if (!s->is_directory(ec)) continue;
+    for (auto r = std::filesystem::directory_iterator(s->path(), ec); !ec && r != std::filesystem::end(r); r.increment(ec)) {
+      if (r->is_directory(ec) && r->path().filename().string().rfind("seed_", 0) == 0) remove_stale_temporaries_in(r->path());
+    }
+  }
+}
+
+// An flock on `path` (created if needed) held for the object's life; the OS drops it when the
+// process dies however it dies. locked() is false when another process holds it.
+class FileLock {
+ public:
+  FileLock(const std::string& path, int operation) {
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
+    int rc;
+    do {
+      rc = ::flock(fd_, operation);
+    } while (rc != 0 && errno == EINTR);
+    if (rc != 0) {
+      ::close(fd_);
+      fd_ = -1;
+    }
+  }
+  ~FileLock() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  FileLock(const FileLock&) = delete;
+  FileLock& operator=(const FileLock&) = delete;
+  bool locked() const { return fd_ >= 0; }
+
+ private:
+  int fd_ = -1;
+};
 }  // namespace
 
-void claim_output_folder(const std::string& out, const std::string& config_text) {
+void claim_output_folder(const std::string& out, const std::string& config_text, FolderAccess access) {
   if (out.empty()) throw std::invalid_argument("--out '' is invalid; expected a folder path");
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
   if (ec || !std::filesystem::is_directory(out)) {
     throw std::invalid_argument("--out '" + out + "' cannot be created as a folder" + (ec ? ": " + ec.message() : ""));
   }
-  // One invocation per folder: the lock lives as long as this process (the descriptor is never
-  // closed), and the OS drops it when the process ends however it ends.
+  // One exclusive invocation, or any number of shared ones (shards), per folder: the lock lives
+  // as long as this process (the descriptor is never closed), and the OS drops it when the
+  // process ends however it ends.
   const std::string lock_path = (std::filesystem::path(out) / ".lock").string();
   static std::mutex lock_mu;
   static std::map<std::string, int> held;
@@ -367,14 +401,25 @@ void claim_output_folder(const std::string& out, const std::string& config_text)
         throw std::invalid_argument("--out '" + out + "' is not writable (cannot create " + lock_path +
                                     "): " + std::strerror(errno));
       }
-      if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      if (::flock(fd, (access == FolderAccess::kExclusive ? LOCK_EX : LOCK_SH) | LOCK_NB) != 0) {
         ::close(fd);
-        throw std::invalid_argument("--out '" + out + "' is in use by another invocation (" + lock_path +
-                                    " is locked); wait for it to finish or choose another --out");
+        throw std::invalid_argument(
+            "--out '" + out + "' is in use by another invocation (" + lock_path + " is locked" +
+            (access == FolderAccess::kShared ? " by an invocation that is not a shard" : "") +
+            "); wait for it to finish or choose another --out");
       }
       held[key] = fd;
     }
   }
+  // Shards that start at the same moment check and write config.txt one at a time.
+  const std::string config_lock = (std::filesystem::path(out) / ".config.lock").string();
+  std::optional<FileLock> guard;
+  try {
+    guard.emplace(config_lock, LOCK_EX);
+  } catch (const std::runtime_error& e) {
+    throw std::invalid_argument("--out '" + out + "' is not writable (" + e.what() + ")");
+  }
+  if (!guard->locked()) throw std::invalid_argument("--out '" + out + "': cannot lock " + config_lock);
   const std::string path = (std::filesystem::path(out) / "config.txt").string();
   if (std::filesystem::exists(path)) {
     std::ifstream in(path);
@@ -384,11 +429,15 @@ void claim_output_folder(const std::string& out, const std::string& config_text)
       throw std::invalid_argument("--out " + out + " holds runs of a different configuration (see " + path +
                                   "); choose another --out or remove it");
     }
-    remove_stale_temporaries(out);
-    return;
+  } else {
+    write_file_atomic(path, config_text);
   }
-  write_file_atomic(path, config_text);
-  remove_stale_temporaries(out);
+  // Other shards may be writing into their run folders now: those are swept when claimed.
+  if (access == FolderAccess::kShared) {
+    remove_stale_temporaries_in(out, "config.txt");
+  } else {
+    remove_stale_temporaries(out);
+  }
 }
 
 std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
@@ -442,53 +491,194 @@ int report_failures(const std::vector<RunRecord>& records) {
   return 1;
 }
 
-std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
-                                      const RunFunction& run) {
+std::string Shard::label() const { return std::to_string(index) + "/" + std::to_string(count); }
+
+void Shard::validate() const {
+  if (count < 1 || count > 100000) {
+    throw std::invalid_argument("shard count " + std::to_string(count) + " is invalid; expected a value in [1, 100000]");
+  }
+  if (index < 0 || index >= count) {
+    throw std::invalid_argument("shard " + label() + " is invalid; expected I/N with 0 <= I < N");
+  }
+}
+
+namespace {
+// A non-negative decimal integer below 2^53, or nullopt.
+std::optional<int64_t> parse_count(const std::string& s) {
+  if (s.empty() || s.size() > 15 || s.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
+  return std::stoll(s);
+}
+}  // namespace
+
+Shard parse_shard(const std::string& text) {
+  const size_t slash = text.find('/');
+  const auto i = slash == std::string::npos ? std::nullopt : parse_count(text.substr(0, slash));
+  const auto n = slash == std::string::npos ? std::nullopt : parse_count(text.substr(slash + 1));
+  if (!i || !n) throw std::invalid_argument("--shard '" + text + "' is invalid; expected I/N with 0 <= I < N, e.g. 0/4");
+  Shard s{*i, *n};
+  s.validate();
+  return s;
+}
+
+std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min, const char* task_count) {
+  if (task_id == nullptr || task_count == nullptr) return std::nullopt;
+  const auto id = parse_count(task_id), n = parse_count(task_count);
+  const auto lo = task_min == nullptr ? std::optional<int64_t>(0) : parse_count(task_min);
+  if (!id || !n || !lo || *id < *lo) {
+    throw std::invalid_argument(std::string("SLURM_ARRAY_TASK_ID = '") + task_id + "', SLURM_ARRAY_TASK_MIN = '" +
+                                (task_min ? task_min : "") + "', SLURM_ARRAY_TASK_COUNT = '" + task_count +
+                                "' give no shard; expected integers with MIN <= ID < MIN + COUNT (or pass --shard I/N)");
+  }
+  Shard s{*id - *lo, *n};
+  if (s.index >= s.count) {
+    throw std::invalid_argument("SLURM_ARRAY_TASK_ID = " + std::string(task_id) + " is not below SLURM_ARRAY_TASK_MIN + "
+                                "SLURM_ARRAY_TASK_COUNT; an array with a step (--array=0-15:2) needs --shard I/N");
+  }
+  s.validate();
+  return s;
+}
+
+double estimated_run_cost(const RolloutOptions& rollout) {
+  return 1.0 + 0.6 * static_cast<double>(Rollout(rollout).rule().max_horizon());
+}
+
+std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& shard,
+                               const std::function<double(const RunSpec&)>& cost) {
+  shard.validate();
+  std::vector<size_t> order(specs.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  if (shard.whole()) return order;
+  std::vector<double> c(specs.size());
+  for (size_t i = 0; i < specs.size(); ++i) {
+    c[i] = cost(specs[i]);
+    if (!(c[i] > 0) || !std::isfinite(c[i])) {
+      throw std::invalid_argument("shard_runs: the cost of " + specs[i].strategy + " seed " + std::to_string(specs[i].seed) +
+                                  " is " + std::to_string(c[i]) + "; expected a finite value > 0");
+    }
+  }
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return c[a] > c[b]; });
+  std::vector<double> load(static_cast<size_t>(shard.count), 0.0);
+  std::vector<size_t> mine;
+  for (size_t i : order) {
+    const size_t to = static_cast<size_t>(std::min_element(load.begin(), load.end()) - load.begin());
+    load[to] += c[i];
+    if (static_cast<int64_t>(to) == shard.index) mine.push_back(i);
+  }
+  return mine;
+}
+
+namespace {
+
+enum class OnDisk { kComplete, kFailed, kAbsent };
+
+// What the run folder of `rec.spec` holds, as a resume reads it: a FAILED marker (its text into
+// rec.failure), a complete validated CSV (its episodes into rec.episodes), or neither (a CSV that
+// is short or does not validate counts as absent, with a log line).
+OnDisk load_run(RunRecord& rec, const ComparisonOptions& options, bool log) {
+  const std::string path = run_csv_path(options.out, rec.spec);
+  const std::string marker = run_failure_path(options.out, rec.spec);
+  if (std::filesystem::exists(marker)) {
+    // The marker decides, whatever else is in the folder.
+    std::ifstream in(marker);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string text = ss.str();
+    while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.pop_back();
+    rec.failure = text.empty() ? "diverged (empty FAILED marker)" : text;
+    rec.resumed = true;
+    if (log) {
+      spdlog::warn("{} seed {} failed in an earlier invocation ({}); delete {} to run it again", rec.spec.strategy,
+                   rec.spec.seed, rec.failure, marker);
+    }
+    return OnDisk::kFailed;
+  }
+  if (std::filesystem::exists(path)) {
+    try {
+      std::vector<EpisodeMetrics> done = read_episodes_csv(path);
+      validate_episodes(done, path);
+      if (static_cast<int64_t>(done.size()) == options.episodes) {
+        rec.episodes = std::move(done);
+        rec.resumed = true;
+        return OnDisk::kComplete;
+      }
+      if (log) spdlog::info("{} has {} of {} episodes: running it again", path, done.size(), options.episodes);
+    } catch (const std::runtime_error& e) {
+      if (log) spdlog::warn("{}: running it again", e.what());
+    }
+  }
+  return OnDisk::kAbsent;
+}
+
+void check_comparison_options(const ComparisonOptions& options) {
   if (options.jobs < 1) throw std::invalid_argument("run_comparison: jobs = " + std::to_string(options.jobs) + " is invalid; expected >= 1");
   if (options.episodes < 1) throw std::invalid_argument("run_comparison: episodes = " + std::to_string(options.episodes) + " is invalid; expected >= 1");
   if (!(options.progress_seconds > 0)) throw std::invalid_argument("run_comparison: progress_seconds must be > 0");
+  options.shard.validate();
+}
+
+}  // namespace
+
+std::vector<RunRecord> collect_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options) {
+  check_comparison_options(options);
   std::vector<RunRecord> records(specs.size());
-  std::vector<size_t> todo;
   for (size_t i = 0; i < specs.size(); ++i) {
     records[i].spec = specs[i];
-    const std::string path = run_csv_path(options.out, specs[i]);
-    const std::string marker = run_failure_path(options.out, specs[i]);
-    if (std::filesystem::exists(marker)) {
-      // The marker decides, whatever else is in the folder.
-      std::ifstream in(marker);
-      std::stringstream ss;
-      ss << in.rdbuf();
-      std::string text = ss.str();
-      while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.pop_back();
-      records[i].failure = text.empty() ? "diverged (empty FAILED marker)" : text;
-      records[i].resumed = true;
-      spdlog::warn("{} seed {} failed in an earlier invocation ({}); delete {} to run it again", specs[i].strategy,
-                   specs[i].seed, records[i].failure, marker);
-      continue;
+    records[i].missing = load_run(records[i], options, /*log=*/false) == OnDisk::kAbsent;
+  }
+  return records;
+}
+
+std::string missing_runs_report(const std::vector<RunRecord>& records) {
+  std::string text;
+  for (const RunRecord& r : records) {
+    if (r.missing) text += "- " + r.spec.strategy + " seed " + std::to_string(r.spec.seed) + "\n";
+  }
+  return text;
+}
+
+std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
+                                      const RunFunction& run) {
+  check_comparison_options(options);
+  const auto cost = options.cost ? options.cost : [](const RunSpec& s) {
+    return estimated_run_cost(rollout_options_from_label(s.strategy));
+  };
+  const std::vector<size_t> share = shard_runs(specs, options.shard, cost);
+  std::vector<RunRecord> records(specs.size());
+  for (size_t i = 0; i < specs.size(); ++i) records[i].spec = specs[i];
+  // This shard's runs in partition order, then (when sharded) the other shards' runs, dearest
+  // first (the owner's next run is the one a stealer shortens the sweep most by taking); a run
+  // is taken only if nobody has claimed it by then.
+  std::vector<size_t> todo;
+  std::vector<bool> mine(specs.size(), false);
+  for (size_t i : share) mine[i] = true;
+  size_t already = 0;
+  for (size_t i : share) {
+    if (load_run(records[i], options, /*log=*/true) == OnDisk::kAbsent) {
+      todo.push_back(i);
+    } else {
+      ++already;
     }
-    if (std::filesystem::exists(path)) {
-      try {
-        std::vector<EpisodeMetrics> done = read_episodes_csv(path);
-        validate_episodes(done, path);
-        if (static_cast<int64_t>(done.size()) == options.episodes) {
-          records[i].episodes = std::move(done);
-          records[i].resumed = true;
-          continue;
-        }
-        spdlog::info("{} has {} of {} episodes: running it again", path, done.size(), options.episodes);
-      } catch (const std::runtime_error& e) {
-        spdlog::warn("{}: running it again", e.what());
+  }
+  if (!options.shard.whole()) {
+    std::vector<size_t> others;
+    std::vector<double> c(specs.size());
+    for (size_t k = 0; k < specs.size(); ++k) {
+      if (!mine[k] && load_run(records[k], options, /*log=*/false) == OnDisk::kAbsent) {
+        others.push_back(k);
+        c[k] = cost(specs[k]);
       }
     }
-    todo.push_back(i);
-  }
-  if (todo.size() < specs.size()) {
-    spdlog::info("resuming: {} of {} runs already complete in {}", specs.size() - todo.size(), specs.size(), options.out);
+    std::stable_sort(others.begin(), others.end(), [&](size_t a, size_t b) { return c[a] > c[b]; });
+    todo.insert(todo.end(), others.begin(), others.end());
+    spdlog::info("shard {}: {} of {} runs are this shard's ({} already on disk); then any unclaimed run of the others",
+                 options.shard.label(), share.size(), specs.size(), already);
+  } else if (already > 0) {
+    spdlog::info("resuming: {} of {} runs already complete in {}", already, specs.size(), options.out);
   }
 
   using clock = std::chrono::steady_clock;
   const auto start = clock::now();
-  std::atomic<size_t> next{0}, runs_done{0};
+  std::atomic<size_t> next{0}, runs_done{0}, runs_skipped{0};
   std::atomic<int64_t> episodes_done{0};
   std::atomic<bool> failed{false};
   std::exception_ptr error;
@@ -510,6 +700,17 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
       if (slot >= todo.size()) return;
       RunRecord& rec = records[todo[slot]];
       try {
+        const std::filesystem::path folder = std::filesystem::path(run_csv_path(options.out, rec.spec)).parent_path();
+        std::filesystem::create_directories(folder);
+        const FileLock claim((folder / ".claim").string(), LOCK_EX | LOCK_NB);
+        // Claimed by another process, or finished by one since the scan: not this one's to run.
+        if (!claim.locked() || load_run(rec, options, /*log=*/false) != OnDisk::kAbsent) {
+          rec.missing = !claim.locked();
+          ++runs_skipped;
+          cv.notify_all();
+          continue;
+        }
+        if (!options.shard.whole()) remove_stale_temporaries_in(folder);
         rec.episodes = run(rec.spec, [&](const EpisodeMetrics&) {
           ++episodes_done;
           return !failed.load();
@@ -556,15 +757,66 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
   }
   {
     std::unique_lock<std::mutex> lock(mu);
-    while (runs_done.load() < todo.size() && !failed) {
+    while (runs_done.load() + runs_skipped.load() < todo.size() && !failed) {
       cv.wait_for(lock, std::chrono::duration<double>(options.progress_seconds));
-      if (runs_done.load() < todo.size() && !failed) progress();
+      if (runs_done.load() + runs_skipped.load() < todo.size() && !failed) progress();
     }
   }
   for (std::thread& t : threads) t.join();
   if (error) std::rethrow_exception(error);
   if (!todo.empty()) progress();
+  // Other shards' runs: whatever they have finished by now counts; the rest is missing here.
+  for (size_t i = 0; i < records.size(); ++i) {
+    RunRecord& r = records[i];
+    if (r.episodes.empty() && !r.failed()) r.missing = load_run(r, options, /*log=*/false) == OnDisk::kAbsent;
+  }
   return records;
+}
+
+int run_sweep(const std::vector<std::string>& strategies, int64_t first_seed, int64_t seeds, const SweepOptions& options,
+              const RunFunction& run) {
+  const ComparisonOptions& c = options.comparison;
+  check_comparison_options(c);
+  if (seeds < 1 || first_seed < 0 || first_seed > std::numeric_limits<int64_t>::max() - seeds) {
+    throw std::invalid_argument("run_sweep: first seed " + std::to_string(first_seed) + " and " + std::to_string(seeds) +
+                                " seeds are invalid; expected seeds >= 1 and 0 <= first seed <= INT64_MAX - seeds");
+  }
+  const bool shard = !c.shard.whole();
+  if (shard && options.aggregate_only) {
+    throw std::invalid_argument("--shard " + c.shard.label() + " and --aggregate-only exclude each other; expected one of them");
+  }
+  std::vector<RunSpec> specs;
+  for (int64_t s = 0; s < seeds; ++s) {
+    for (const std::string& strategy : strategies) specs.push_back({strategy, static_cast<uint64_t>(first_seed + s)});
+  }
+  claim_output_folder(c.out, options.config_text,
+                      shard || options.aggregate_only ? FolderAccess::kShared : FolderAccess::kExclusive);
+  if (!options.config_toml.empty()) write_file_atomic(c.out + "/config.toml", options.config_toml);
+  spdlog::info("{}", options.scale);
+  const std::vector<RunRecord> records = options.aggregate_only ? collect_comparison(specs, c) : run_comparison(specs, c, run);
+  int code = report_failures(records);
+  if (shard) {
+    size_t done = 0, missing = 0;
+    for (const RunRecord& r : records) (r.missing ? missing : done) += 1;
+    spdlog::info("shard {}: {} of {} runs complete or failed, {} with other shards; once every shard is done, run the "
+                 "same command with --aggregate-only instead of --shard", c.shard.label(), done, records.size(), missing);
+    return code;
+  }
+  const std::string summary = write_comparison_outputs(records, strategies, c.out, options.title, options.scale);
+  spdlog::info("wrote {}/aggregate.csv and {}/summary.md", c.out, c.out);
+  std::printf("%s", summary.c_str());
+  if (!options.plot_script.empty()) {
+    run_gnuplot(options.plot_script, c.out);
+    spdlog::info("wrote the figures of {} into {}", options.plot_script, c.out);
+  }
+  const std::string missing = missing_runs_report(records);
+  if (!missing.empty()) {
+    spdlog::error("{} runs are missing (not complete in {}; the outputs cover the others):\n{}",
+                  std::count_if(records.begin(), records.end(), [](const RunRecord& r) { return r.missing; }), c.out,
+                  missing);
+    code = 1;
+  }
+  return code;
 }
 
 }  // namespace ar

@@ -5,6 +5,7 @@
 /// markdown summary. Agent-agnostic: the caller supplies the function that performs one run.
 
 #include "framework/loop.h"
+#include "framework/rollout.h"
 
 #include <cstdint>
 #include <functional>
@@ -30,7 +31,42 @@ struct RunRecord {
   /// where. Its folder then holds a FAILED marker with this text and no episodes.csv.
   std::string failure;
   bool failed() const { return !failure.empty(); }
+  /// Neither complete nor failed on disk, and not run by this invocation: another shard's run
+  /// (run_comparison with a shard), or one that no shard has finished yet (collect_comparison).
+  bool missing = false;
 };
+
+/// One slice of a sweep for a job array: shard `index` of `count`, 0 <= index < count.
+struct Shard {
+  int64_t index = 0, count = 1;
+  /// Whether this is the whole sweep (count == 1).
+  bool whole() const { return count == 1; }
+  /// "I/N".
+  std::string label() const;
+  /// Throws std::invalid_argument naming the values unless 1 <= count <= 100000 and 0 <= index < count.
+  void validate() const;
+};
+/// Parses "I/N" (0-based I). Throws std::invalid_argument naming the text and what was expected.
+Shard parse_shard(const std::string& text);
+/// The shard a Slurm job array task is: index SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN (MIN
+/// taken as 0 when unset) of SLURM_ARRAY_TASK_COUNT. The three arguments are those variables'
+/// values (nullptr when unset); returns nullopt when the task id or count is unset. Throws
+/// std::invalid_argument on values that are not integers or give no valid shard (an array with
+/// a step, --array=0-15:2, has ids that are not consecutive: pass --shard instead).
+std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min, const char* task_count);
+
+/// A run's estimated cost relative to a run without rollouts: 1 + 0.6 x the maximum horizon of
+/// the rule `rollout` builds. The factor is the measured cost of one rollout step
+/// relative to an env step with its learning (docs/performance.md: none 1180, fixed5 288 env
+/// steps/s). Rules that stop early (adaptive, macura, ...) cost less than this bound; the
+/// claims of run_comparison even out what the estimate gets wrong when shards run at once.
+double estimated_run_cost(const RolloutOptions& rollout);
+/// The indices of `specs` that shard `shard` runs, in the order it runs them: a greedy
+/// longest-first partition by `cost` (each spec, dearest first, goes to the shard with the least
+/// total so far; ties by position and shard index), so every shard computes the same partition
+/// on its own. The whole sweep (count 1) is every index in order.
+std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& shard,
+                               const std::function<double(const RunSpec&)>& cost);
 
 /// Per-run CSV: episode,return,length,mean_horizon,mean_model_error,mean_value_error,
 /// wall_seconds,steps_per_s,terminated,truncated (NaN written as "nan").
@@ -81,7 +117,8 @@ std::string aggregate_csv(const std::vector<AggregateRow>& rows);
 /// Markdown table per strategy: runs, mean return over all episodes (mean over seeds of each
 /// run's mean, with 95% CI), the same over the last 20% of episodes, mean horizon, env steps/s
 /// (median over runs), wall time. `title` and `scale` head the file. Failed runs are counted
-/// in the runs column ("2 + 1 failed") and listed below the table; they have no returns.
+/// in the runs column ("2 + 1 failed") and listed below the table; they have no returns. Missing
+/// runs (RunRecord::missing) are listed below it too.
 std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies,
                              const std::string& title, const std::string& scale);
 
@@ -94,14 +131,22 @@ std::vector<std::string> parse_strategy_list(const std::string& text);
 /// to gnuplot through a shell); `what` names the flag in the message.
 void check_plain_path(const std::string& path, const std::string& what);
 
-/// Makes `out` the folder of this configuration, for this process only: takes an exclusive lock
-/// on `<out>/.lock` (held until the process exits; a second invocation on the same folder gets
-/// std::invalid_argument naming it), then, under the lock, writes `<out>/config.txt` atomically
-/// or, when one is there already with different text, throws std::invalid_argument (results of
-/// two configurations never mix on resume), and removes temporary files that a killed writer
-/// left behind (`*.tmp.*`). An empty `out` or one that cannot be created or written is an
-/// std::invalid_argument naming it, before any run starts.
-void claim_output_folder(const std::string& out, const std::string& config_text);
+/// How an invocation holds its output folder.
+enum class FolderAccess {
+  kExclusive,  ///< one invocation owns the folder (a whole sweep)
+  kShared,     ///< shards of one sweep and --aggregate-only share it; each run is claimed on its own
+};
+
+/// Makes `out` the folder of this configuration: takes a lock on `<out>/.lock` (held until the
+/// process exits), exclusive or shared by `access` (an exclusive holder and any other holder
+/// exclude each other: the second gets std::invalid_argument naming the folder), then, under
+/// `<out>/.config.lock`, writes `<out>/config.txt` atomically or, when one is there already with
+/// different text, throws std::invalid_argument (results of two configurations never mix), and
+/// removes temporary files that a killed writer left behind (`*.tmp.*`; with shared access only
+/// config.txt's at the top, the run folders' when their run is claimed). An empty `out` or one
+/// that cannot be created or written is an std::invalid_argument naming it, before any run starts.
+void claim_output_folder(const std::string& out, const std::string& config_text,
+                         FolderAccess access = FolderAccess::kExclusive);
 
 /// Writes `<out>/aggregate.csv` and `<out>/summary.md` (atomically); returns the summary.
 std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
@@ -122,6 +167,14 @@ struct ComparisonOptions {
   /// Expected episodes per run: a CSV with this many rows counts as done and is reused.
   int64_t episodes = 0;
   double progress_seconds = 15.0;  ///< period of the progress log line
+  /// The slice of `specs` this invocation runs (shard_runs). A shard then also takes on runs of
+  /// the other shards that nobody has claimed yet (dearest first), so shards that start
+  /// together finish together whatever the cost estimate got wrong. Needs the folder claimed
+  /// with FolderAccess::kShared when count > 1.
+  Shard shard;
+  /// The cost estimate of the partition; when unset, estimated_run_cost of
+  /// rollout_options_from_label(strategy) (default particles and cap: pass the main's own).
+  std::function<double(const RunSpec&)> cost;
 };
 
 /// Performs one run; `on_episode` must be called after each episode (progress counting).
@@ -129,7 +182,10 @@ using RunFunction = std::function<std::vector<EpisodeMetrics>(const RunSpec&, co
 
 /// Runs every spec not already complete on disk, `jobs` at a time, writing each run's CSV
 /// atomically when it finishes, and logs a progress line (runs done, episodes, ETA). Returns the
-/// records in the order of `specs`. A run that diverges (DivergenceError) is recorded as failed
+/// records in the order of `specs`. Each run is claimed while it runs (an exclusive lock on
+/// `<run folder>/.claim`, which the OS drops when the process dies, so a killed shard's run is
+/// free for its successor): a run claimed by another process is skipped and comes back with
+/// RunRecord::missing, unless it is complete on disk when this invocation ends. A run that diverges (DivergenceError) is recorded as failed
 /// (RunRecord::failure, a FAILED marker in its folder) and the others go on; a resume keeps a
 /// failed run failed (delete the marker to retry it). A CSV on disk that does not validate
 /// (validate_episodes) is run again with a warning. Any other exception in a run stops the
@@ -137,6 +193,43 @@ using RunFunction = std::function<std::vector<EpisodeMetrics>(const RunSpec&, co
 /// and is rethrown; completed runs' files stay on disk.
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
                                       const RunFunction& run);
+
+/// What `specs` have on disk in options.out, nothing run: complete runs with their episodes,
+/// failed runs with their failure, the rest RunRecord::missing (an aggregation of whatever is
+/// complete, e.g. after the shards of a job array). Files are read and validated as a resume does.
+std::vector<RunRecord> collect_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options);
+
+/// The missing runs of `records`, one line each ("adaptive seed 3"), empty when none is missing.
+std::string missing_runs_report(const std::vector<RunRecord>& records);
+
+/// What a main's sweep does besides building its agents (run_sweep).
+struct SweepOptions {
+  /// out, jobs, episodes, shard and cost of the runs.
+  ComparisonOptions comparison;
+  /// Run nothing: aggregate what is complete in the folder and list what is missing.
+  bool aggregate_only = false;
+  /// The folder's fingerprint, `<out>/config.txt` (claim_output_folder).
+  std::string config_text;
+  /// Written as `<out>/config.toml` (atomically) unless empty.
+  std::string config_toml;
+  /// Heads of summary.md (summary_markdown).
+  std::string title, scale;
+  /// gnuplot script run on the folder once aggregated; empty: no figures.
+  std::string plot_script;
+};
+
+/// A main's sweep over `strategies` x seeds first_seed .. first_seed + seeds - 1 (seed-major, as
+/// RunSpecs): claims the folder (shared when sharded or aggregating only), writes config.toml,
+/// then
+/// - whole sweep: runs what is not complete, writes aggregate.csv, summary.md (printed on
+///   stdout) and the figures;
+/// - a shard (comparison.shard.count > 1): runs its share (run_comparison) and writes no
+///   aggregate: the last step of a job array is the same command with aggregate_only;
+/// - aggregate_only: collects what is complete (collect_comparison) and writes the outputs of it.
+/// Returns the exit code: 0, or 1 (logged) when runs failed or, aggregating, are missing.
+/// Throws what claim_output_folder and run_comparison throw.
+int run_sweep(const std::vector<std::string>& strategies, int64_t first_seed, int64_t seeds, const SweepOptions& options,
+              const RunFunction& run);
 
 /// The failed runs of `records`, one line each ("adaptive seed 3: V loss is inf ..."), empty when
 /// none failed. Mains print it and exit 1 after writing their outputs.

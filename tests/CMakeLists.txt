@@ -75,6 +75,13 @@ if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
             --bin-dir $<TARGET_FILE_DIR:paper_cartpole> --examples-dir $<TARGET_FILE_DIR:tutorial_agent>
             --diverging $<TARGET_FILE:diverging_agent>)
   set_tests_properties(experiments.hostile_inputs PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
+  # Shards of one sweep at once into one folder (one killed, one chosen by Slurm's variables) and
+  # the job-array script under a stand-in sbatch equal one process (docs/cluster.md).
+  add_test(NAME experiments.shards
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/shards.py
+            --main $<TARGET_FILE:paper_cartpole> --compare-runs ${PROJECT_SOURCE_DIR}/experiments/compare_runs.py
+            --sbatch-script ${PROJECT_SOURCE_DIR}/scripts/slurm/paper_full.sbatch)
+  set_tests_properties(experiments.shards PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
 endif()
 
 # The tutorial agent (docs/writing-an-agent.md) runs with the shared rollout.

@@ -4,8 +4,15 @@
 
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <cmath>
+#include <map>
+#include <mutex>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -101,9 +108,13 @@ TEST(MeanCi, UsesTheStudentTQuantile) {
 }
 
 TEST(Aggregate, AveragesAcrossSeedsPerStrategyAndEpisode) {
-  std::vector<RunRecord> runs = {{{"a", 0}, fake_episodes(3, 10.0), false, ""},
-                                 {{"a", 1}, fake_episodes(3, 20.0), false, ""},
-                                 {{"b", 0}, fake_episodes(2, 0.0), false, ""}};
+  std::vector<RunRecord> runs(3);
+  runs[0].spec = {"a", 0};
+  runs[0].episodes = fake_episodes(3, 10.0);
+  runs[1].spec = {"a", 1};
+  runs[1].episodes = fake_episodes(3, 20.0);
+  runs[2].spec = {"b", 0};
+  runs[2].episodes = fake_episodes(2, 0.0);
   const auto rows = aggregate(runs, {"b", "a"});
   ASSERT_EQ(rows.size(), 5u);
   EXPECT_EQ(rows[0].strategy, "b");
@@ -267,6 +278,172 @@ TEST_F(ExperimentTest, AFailingRunIsRethrownAndFinishedRunsStayOnDisk) {
   EXPECT_THROW(run_comparison({{"x", 0}, {"x", 1}}, o, run), std::runtime_error);
   EXPECT_TRUE(fs::exists(run_csv_path(o.out, {"x", 0})));
   EXPECT_FALSE(fs::exists(run_csv_path(o.out, {"x", 1})));
+}
+
+TEST(Shard, ParsesIOfNAndRejectsEverythingElse) {
+  const Shard s = parse_shard("2/5");
+  EXPECT_EQ(s.index, 2);
+  EXPECT_EQ(s.count, 5);
+  EXPECT_EQ(s.label(), "2/5");
+  EXPECT_TRUE(parse_shard("0/1").whole());
+  for (const char* bad : {"", "3", "5/5", "-1/4", "1/0", "1/-2", "a/4", "1/4/2", " 1/4", "1/4 ", "0x1/4", "1.5/4", "1/100001"}) {
+    try {
+      parse_shard(bad);
+      ADD_FAILURE() << "accepted '" << bad << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("expected"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Shard, FollowsSlurmsArrayVariables) {
+  EXPECT_FALSE(shard_from_slurm(nullptr, nullptr, nullptr).has_value());
+  EXPECT_FALSE(shard_from_slurm("3", "0", nullptr).has_value());
+  const auto zero_based = shard_from_slurm("3", "0", "8");
+  ASSERT_TRUE(zero_based);
+  EXPECT_EQ(zero_based->label(), "3/8");
+  const auto one_based = shard_from_slurm("8", "1", "8");  // --array=1-8
+  ASSERT_TRUE(one_based);
+  EXPECT_EQ(one_based->label(), "7/8");
+  EXPECT_EQ(shard_from_slurm("2", nullptr, "4")->label(), "2/4");
+  EXPECT_THROW(shard_from_slurm("8", "0", "8"), std::invalid_argument);   // a stepped array
+  EXPECT_THROW(shard_from_slurm("0", "1", "8"), std::invalid_argument);   // id below min
+  EXPECT_THROW(shard_from_slurm("x", "0", "8"), std::invalid_argument);
+  EXPECT_THROW(shard_from_slurm("1", "0", "0"), std::invalid_argument);
+}
+
+TEST(Shard, RunsArePartitionedOnceEachAndBalancedByCost) {
+  // 8 strategies x 20 seeds with costs 1 .. 13 (none .. adaptive-unnorm at the measured ratio).
+  std::vector<RunSpec> specs;
+  const std::vector<double> costs = {1, 1.6, 2.2, 2.8, 4, 7, 2, 13};
+  for (uint64_t seed = 0; seed < 20; ++seed)
+    for (size_t k = 0; k < costs.size(); ++k) specs.push_back({"s" + std::to_string(k), seed});
+  const auto cost = [&](const RunSpec& r) { return costs[std::stoul(r.strategy.substr(1))]; };
+  double total = 0;
+  for (const auto& r : specs) total += cost(r);
+  for (int64_t n : {1, 2, 3, 7, 16, 200}) {
+    std::vector<int> seen(specs.size(), 0);
+    double worst = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      const auto mine = shard_runs(specs, Shard{i, n}, cost);
+      EXPECT_EQ(mine, shard_runs(specs, Shard{i, n}, cost)) << "the partition is deterministic";
+      double load = 0;
+      for (size_t k : mine) {
+        ++seen[k];
+        load += cost(specs[k]);
+      }
+      worst = std::max(worst, load);
+    }
+    for (size_t k = 0; k < specs.size(); ++k) EXPECT_EQ(seen[k], 1) << "spec " << k << " with " << n << " shards";
+    // Longest-first greedy: no shard exceeds the mean load by more than the dearest run.
+    EXPECT_LE(worst, total / static_cast<double>(n) + 13.0 + 1e-9) << n;
+  }
+  std::vector<size_t> all(specs.size());
+  for (size_t k = 0; k < all.size(); ++k) all[k] = k;
+  EXPECT_EQ(shard_runs(specs, Shard{}, cost), all);
+  EXPECT_THROW(shard_runs(specs, Shard{0, 2}, [](const RunSpec&) { return 0.0; }), std::invalid_argument);
+  // The estimate: one rollout step costs 0.6 of an env step; rules with a cap are bounded by it.
+  EXPECT_DOUBLE_EQ(estimated_run_cost(RolloutOptions().strategy("none")), 1.0);
+  EXPECT_DOUBLE_EQ(estimated_run_cost(RolloutOptions().strategy("fixed5")), 4.0);
+  EXPECT_DOUBLE_EQ(estimated_run_cost(RolloutOptions().strategy("adaptive").max_horizon(10)), 7.0);
+}
+
+TEST_F(ExperimentTest, ShardsInOneFolderRunEveryRunOnceAndMatchOneProcess) {
+  std::vector<RunSpec> specs;
+  for (uint64_t seed = 0; seed < 5; ++seed)
+    for (const char* s : {"none", "fixed3", "fixed1"}) specs.push_back({s, seed});
+  std::mutex mu;
+  std::map<std::pair<std::string, uint64_t>, int> calls;
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      ++calls[{s.strategy, s.seed}];
+    }
+    auto eps = fake_episodes(3, static_cast<double>(s.seed) + static_cast<double>(s.strategy.size()));
+    for (const auto& m : eps) cb(m);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    return eps;
+  };
+  ComparisonOptions whole;
+  whole.out = (dir_ / "whole").string();
+  whole.jobs = 1;
+  whole.episodes = 3;
+  whole.progress_seconds = 0.05;
+  const auto reference = run_comparison(specs, whole, run);
+  calls.clear();
+  // Three shards at once into one folder: each run exactly once, whoever takes it.
+  std::vector<std::vector<RunRecord>> parts(3);
+  std::vector<std::thread> shards;
+  for (int64_t i = 0; i < 3; ++i) {
+    shards.emplace_back([&, i] {
+      ComparisonOptions o = whole;
+      o.out = (dir_ / "sharded").string();
+      o.shard = Shard{i, 3};
+      parts[static_cast<size_t>(i)] = run_comparison(specs, o, run);
+    });
+  }
+  for (auto& t : shards) t.join();
+  ASSERT_EQ(calls.size(), specs.size());
+  for (const auto& [spec, n] : calls) EXPECT_EQ(n, 1) << spec.first << " seed " << spec.second;
+  ComparisonOptions merged = whole;
+  merged.out = (dir_ / "sharded").string();
+  const auto collected = collect_comparison(specs, merged);
+  ASSERT_EQ(collected.size(), specs.size());
+  for (size_t k = 0; k < specs.size(); ++k) {
+    EXPECT_FALSE(collected[k].missing);
+    ASSERT_EQ(collected[k].episodes.size(), 3u);
+    for (size_t e = 0; e < 3; ++e) EXPECT_EQ(collected[k].episodes[e].return_, reference[k].episodes[e].return_);
+    std::ifstream a(run_csv_path(whole.out, specs[k])), b(run_csv_path(merged.out, specs[k]));
+    std::stringstream sa, sb;
+    sa << a.rdbuf();
+    sb << b.rdbuf();
+    EXPECT_EQ(sa.str(), sb.str()) << "episodes.csv of " << specs[k].strategy << " seed " << specs[k].seed;
+  }
+  EXPECT_EQ(aggregate_csv(aggregate(collected, {"none", "fixed3", "fixed1"})),
+            aggregate_csv(aggregate(reference, {"none", "fixed3", "fixed1"})));
+  EXPECT_EQ(missing_runs_report(collected), "");
+}
+
+TEST_F(ExperimentTest, ARunClaimedElsewhereIsSkippedAndReportedMissing) {
+  const std::vector<RunSpec> specs = {{"x", 0}, {"x", 1}, {"y", 0}};
+  ComparisonOptions o;
+  o.out = dir_.string();
+  o.episodes = 2;
+  o.progress_seconds = 0.05;
+  // Another process's claim on x seed 1 (a separate open file description conflicts like one).
+  const fs::path folder = fs::path(run_csv_path(o.out, specs[1])).parent_path();
+  fs::create_directories(folder);
+  const int fd = ::open((folder / ".claim").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  std::atomic<int> calls{0};
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
+    ++calls;
+    auto eps = fake_episodes(2, static_cast<double>(s.seed));
+    for (const auto& m : eps) cb(m);
+    return eps;
+  };
+  const auto records = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 2);
+  EXPECT_FALSE(records[0].missing);
+  EXPECT_TRUE(records[1].missing);
+  EXPECT_TRUE(records[1].episodes.empty());
+  EXPECT_FALSE(records[2].missing);
+  EXPECT_EQ(missing_runs_report(records), "- x seed 1\n");
+  const std::string md = summary_markdown(records, {"x", "y"}, "T", "s");
+  EXPECT_NE(md.find("**Missing runs**"), std::string::npos) << md;
+  EXPECT_NE(md.find("| x | 1 |"), std::string::npos) << md;
+  // The claim dies with its holder: the run is then free, and a resume runs only it.
+  ::close(fd);
+  const auto again = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 3);
+  EXPECT_FALSE(again[1].missing);
+  EXPECT_EQ(again[1].episodes.size(), 2u);
+  EXPECT_TRUE(again[0].resumed);
+  // collect_comparison reads without running: everything is complete now.
+  const auto collected = collect_comparison(specs, o);
+  EXPECT_EQ(missing_runs_report(collected), "");
+  EXPECT_EQ(calls.load(), 3);
 }
 
 }  // namespace
