@@ -168,6 +168,13 @@ torch::Tensor DdpgAgent::value_samples(const torch::Tensor& states, int64_t k) {
   });
 }
 
+Action DdpgAgent::act_greedy(const Eigen::VectorXf& observation) {
+  const torch::Tensor mean = policy(observation_tensor(observation));
+  check_finite(mean, "actor actions");
+  const torch::Tensor ad = torch::max(torch::min(mean[0], high_), low_).to(torch::kDouble).contiguous();
+  return Action::continuous(Eigen::Map<const Eigen::VectorXd>(ad.data_ptr<double>(), action_dim_));
+}
+
 Action DdpgAgent::act(const Eigen::VectorXf& observation) {
   torch::Tensor a;
   if (env_steps_ < config_.random_steps) {

@@ -69,6 +69,9 @@ class DdpgAgent final : public Agent {
 
   std::string name() const override { return "ddpg"; }
   Action act(const Eigen::VectorXf& observation) override;
+  bool has_greedy() const override { return true; }
+  /// No exploration; draws (if any) from RunRngs::evaluation only.
+  Action act_greedy(const Eigen::VectorXf& observation) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
 

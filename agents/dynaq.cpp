@@ -110,6 +110,12 @@ Action DynaQAgent::act(const Eigen::VectorXf& observation) {
   return Action::discrete(q.argmax(1).item<int64_t>());
 }
 
+Action DynaQAgent::act_greedy(const Eigen::VectorXf& observation) {
+  const torch::Tensor q = q_values(observation_tensor(observation));
+  check_finite(q, "Q values");
+  return Action::discrete(q.argmax(1).item<int64_t>());
+}
+
 void DynaQAgent::observe(const Transition& t) {
   replay_.add(t.observation, t.action.index, t.reward, t.next_observation, t.terminated, t.truncated);
 }

@@ -69,6 +69,9 @@ class DynaQAgent final : public Agent {
   std::string name() const override { return "dynaq"; }
   void begin_episode(int64_t episode) override;
   Action act(const Eigen::VectorXf& observation) override;
+  bool has_greedy() const override { return true; }
+  /// No exploration; draws (if any) from RunRngs::evaluation only.
+  Action act_greedy(const Eigen::VectorXf& observation) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
 

@@ -72,7 +72,9 @@ void VLearningAgent::begin_episode(int64_t episode) {
   epsilon_ = std::max(config_.eps_end, config_.eps_start * std::pow(config_.eps_decay, static_cast<double>(episode)));
 }
 
-torch::Tensor VLearningAgent::q_values(const torch::Tensor& states) {
+torch::Tensor VLearningAgent::q_values(const torch::Tensor& states) { return q_values(states, rngs_.dropout); }
+
+torch::Tensor VLearningAgent::q_values(const torch::Tensor& states, at::Generator& gen) {
   torch::NoGradGuard no_grad;
   if (states.dim() != 2 || states.size(1) != state_dim_) {
     std::ostringstream os;
@@ -83,9 +85,9 @@ torch::Tensor VLearningAgent::q_values(const torch::Tensor& states) {
   // Every (state, action) pair as one row: [B * n, D] and [B * n, n].
   const torch::Tensor s = states.unsqueeze(1).expand({b, n, state_dim_}).reshape({b * n, state_dim_});
   const torch::Tensor a = torch::eye(n).repeat({b, 1});  // one-hot rows 0..n-1, B times
-  const torch::Tensor s_next = model_->dynamics().predict_mc(s, a, k, rngs_.dropout).mean;
+  const torch::Tensor s_next = model_->dynamics().predict_mc(s, a, k, gen).mean;
   const torch::Tensor r = model_->reward()->predict(s, a, s_next);
-  torch::Tensor v = value_->samples(s_next, k, rngs_.dropout).mean(0);
+  torch::Tensor v = value_->samples(s_next, k, gen).mean(0);
   if (config_.terminal_aware_q) v = v * terminal_(s_next).logical_not().to(torch::kFloat32);
   return (r + config_.gamma * v).view({b, n});
 }
@@ -95,6 +97,12 @@ torch::Tensor VLearningAgent::greedy(const torch::Tensor& states) { return q_val
 Action VLearningAgent::act(const Eigen::VectorXf& observation) {
   if (uniform01(rngs_.exploration) < epsilon_) return Action::discrete(uniform_int(rngs_.exploration, n_actions_));
   const torch::Tensor q = q_values(observation_tensor(observation));
+  check_finite(q, "Q values");
+  return Action::discrete(q.argmax(1).item<int64_t>());
+}
+
+Action VLearningAgent::act_greedy(const Eigen::VectorXf& observation) {
+  const torch::Tensor q = q_values(observation_tensor(observation), rngs_.evaluation);
   check_finite(q, "Q values");
   return Action::discrete(q.argmax(1).item<int64_t>());
 }

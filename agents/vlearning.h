@@ -95,11 +95,16 @@ class VLearningAgent final : public Agent {
   std::string name() const override { return "vlearning"; }
   void begin_episode(int64_t episode) override;
   Action act(const Eigen::VectorXf& observation) override;
+  bool has_greedy() const override { return true; }
+  /// No exploration; draws (if any) from RunRngs::evaluation only.
+  Action act_greedy(const Eigen::VectorXf& observation) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
 
-  /// Q(s, a) for all actions: states [B, D] -> [B, n_actions]. No grad.
+  /// Q(s, a) for all actions: states [B, D] -> [B, n_actions]. No grad. MC samples of f and V
+  /// from `gen` (the overload without: the dropout stream).
   torch::Tensor q_values(const torch::Tensor& states);
+  torch::Tensor q_values(const torch::Tensor& states, at::Generator& gen);
   /// Greedy actions: states [B, D] -> [B] int64.
   torch::Tensor greedy(const torch::Tensor& states);
   /// V targets y = r + gamma * (1 - terminal) * E[V(s')]: rewards [N], next states [N, D],

@@ -50,7 +50,8 @@ def estimated_cost(strategy, cap):
         return 1.0 + 0.6 * int(m.group(1))
     if strategy.startswith("adaptive"):
         return 1.0 + 0.6 * cap
-    sys.exit(print(f"shard_estimate: strategy '{strategy}' is not one of the paper's; expected none, fixedH, adaptive*") or 2)
+    sys.exit(print(f"shard_estimate: strategy '{strategy}' is not one of the paper's; expected none, fixedH, adaptive*",
+                   file=sys.stderr) or 2)
 
 
 def partition(specs, cost, n):
@@ -94,10 +95,10 @@ def main():
     a = ap.parse_args()
     if not os.path.exists(a.source) or any(n < 1 for n in a.shards):
         sys.exit(print(f"shard_estimate: {a.source!r} or --shards {a.shards} is invalid; expected a sweep folder or "
-                       ".tar.xz and shard counts >= 1") or 2)
+                       ".tar.xz and shard counts >= 1", file=sys.stderr) or 2)
     runs = run_seconds(a.source)
     if not runs:
-        sys.exit(print(f"shard_estimate: no <strategy>/seed_<n>/episodes.csv in {a.source}") or 2)
+        sys.exit(print(f"shard_estimate: no <strategy>/seed_<n>/episodes.csv in {a.source}", file=sys.stderr) or 2)
     # The order of the mains' specs: seed-major, strategies in the order of the paper's list.
     paper = ["none", "fixed1", "fixed2", "fixed3", "fixed5", "fixed10", "adaptive", "adaptive-unnorm"]
     rank = {s: k for k, s in enumerate(paper)}

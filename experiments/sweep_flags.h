@@ -4,8 +4,11 @@
 #include "framework/experiment.h"
 
 #include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
 
 #include <cstdlib>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -19,7 +22,8 @@ struct SweepFlags {
   void add(CLI::App& app) {
     app.add_option("--shard", shard,
                    "run shard I/N (0 <= I < N) of the sweep's runs, cost-balanced, into a folder the other shards "
-                   "share (default: SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT when set)");
+                   "share (default: SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT in a job "
+                   "array task; --shard 0/1 runs the whole sweep there)");
     app.add_flag("--aggregate-only", aggregate_only,
                  "run nothing: aggregate the runs complete in --out, list the missing ones (exit 1 if any)");
   }
@@ -29,11 +33,64 @@ struct SweepFlags {
     if (!shard.empty()) return parse_shard(shard);
     if (aggregate_only) return Shard{};
     const auto slurm = shard_from_slurm(std::getenv("SLURM_ARRAY_TASK_ID"), std::getenv("SLURM_ARRAY_TASK_MIN"),
-                                        std::getenv("SLURM_ARRAY_TASK_COUNT"));
+                                        std::getenv("SLURM_ARRAY_TASK_MAX"), std::getenv("SLURM_ARRAY_TASK_COUNT"));
+    if (slurm && !slurm->whole()) {
+      // An array over configurations (one --out per task) must not split each sweep silently.
+      spdlog::warn("running shard {} of this sweep, from Slurm's array variables; pass --shard 0/1 to run the whole "
+                   "sweep in an array task", slurm->label());
+    }
     return slurm ? *slurm : Shard{};
   }
   /// Keys config.toml leaves out: they differ between the shards and the aggregation of one sweep.
   static std::vector<std::string> omissions() { return {"shard", "aggregate-only"}; }
+};
+
+/// --eval-every N and --eval-episodes M: greedy evaluation episodes (train_and_evaluate).
+struct EvalFlags {
+  int64_t every = 0, episodes = LoopOptions{}.eval_episodes_;
+
+  void add(CLI::App& app) {
+    app.add_option("--eval-every", every,
+                   "after every N-th training episode, run --eval-episodes greedy episodes on a separately seeded env "
+                   "(evaluations.csv per run, greedy returns in summary.md); 0: none")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{10000000}));
+    app.add_option("--eval-episodes", episodes, "greedy episodes per evaluation")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+  }
+  /// The loop options of a run with seed generators `rngs` and `episodes` training episodes.
+  LoopOptions loop(int64_t training_episodes, const RunRngs& rngs) const {
+    return LoopOptions()
+        .episodes(training_episodes)
+        .env_seed(rngs.env_seed)
+        .eval_every(every)
+        .eval_episodes(episodes)
+        .eval_env_seed(rngs.eval_env_seed);
+  }
+  /// For the summary's scale line: what evaluation ran (empty when none).
+  std::string scale_note() const {
+    return every > 0 ? " Greedy evaluation: " + std::to_string(episodes) + " episodes after training episodes " +
+                           std::to_string(every) + ", " + std::to_string(2 * every) + ", ..." : "";
+  }
+  /// config.txt lines, only when evaluating (folders made without evaluation resume unchanged).
+  std::string config_lines() const {
+    return every > 0 ? "eval_every " + std::to_string(every) + "\neval_episodes " + std::to_string(episodes) + "\n" : "";
+  }
+  /// Throws std::invalid_argument when evaluating with an agent that has no greedy policy.
+  void check(const Agent& agent) const {
+    if (every > 0 && !agent.has_greedy()) {
+      throw std::invalid_argument("--eval-every " + std::to_string(every) + " needs a greedy policy, which agent '" +
+                                  agent.name() + "' does not have (Agent::act_greedy); expected --eval-every 0");
+    }
+  }
+  /// One run: train() without evaluation, train_and_evaluate on a second instance of the env with.
+  RunResult run(Env& env, const std::function<std::unique_ptr<Env>()>& make_eval_env, Agent& agent,
+                const LoopOptions& options, const EpisodeCallback& on_episode) const {
+    if (options.eval_every_ == 0) return train(env, agent, options, on_episode);
+    const std::unique_ptr<Env> eval_env = make_eval_env();
+    return train_and_evaluate(env, *eval_env, agent, options, on_episode);
+  }
 };
 
 /// `a` followed by `b`.

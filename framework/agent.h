@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <stdexcept>
 #include <string>
 
 namespace ar {
@@ -51,6 +52,16 @@ class Agent {
   virtual void observe(const Transition& transition) = 0;
   /// One learning step after observe().
   virtual UpdateInfo update() = 0;
+  /// Whether act_greedy is implemented (evaluation episodes need it).
+  virtual bool has_greedy() const { return false; }
+  /// The action of the greedy policy (no exploration) at observation [obs_dim], for evaluation
+  /// episodes. Must not draw from the generators training uses (RunRngs::evaluation is there
+  /// for this), so that evaluating leaves the training run unchanged. Default: throws
+  /// std::logic_error naming the agent.
+  virtual Action act_greedy(const Eigen::VectorXf& observation) {
+    (void)observation;
+    throw std::logic_error("agent '" + name() + "' has no greedy policy (Agent::act_greedy); expected evaluation off");
+  }
 };
 
 }  // namespace ar

@@ -129,6 +129,58 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
   return out;
 }
 
+namespace {
+constexpr const char* kEvaluationHeader = "after_episode,index,return,length,terminated,truncated";
+}  // namespace
+
+std::string evaluations_csv(const std::vector<EvaluationMetrics>& evaluations) {
+  std::string text = std::string(kEvaluationHeader) + "\n";
+  for (const EvaluationMetrics& m : evaluations) {
+    text += std::to_string(m.after_episode) + ',' + std::to_string(m.index) + ',' + num(m.return_) + ',' +
+            std::to_string(m.length) + ',' + (m.terminated ? "1" : "0") + ',' + (m.truncated ? "1" : "0") + '\n';
+  }
+  return text;
+}
+
+std::vector<EvaluationMetrics> read_evaluations_csv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("read_evaluations_csv: cannot open '" + path + "'");
+  std::string line;
+  if (!std::getline(in, line) || line != kEvaluationHeader) {
+    throw std::runtime_error("read_evaluations_csv: '" + path + "' line 1 is not the expected header");
+  }
+  std::vector<EvaluationMetrics> out;
+  int64_t line_no = 1;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::vector<std::string> c = split(line);
+    std::string problem;
+    try {
+      if (c.size() != 6) throw std::invalid_argument("expected 6 cells");
+      EvaluationMetrics m;
+      m.after_episode = std::stoll(c[0]);
+      m.index = std::stoll(c[1]);
+      m.return_ = parse_num(c[2]);
+      m.length = std::stoll(c[3]);
+      m.terminated = c[4] == "1";
+      m.truncated = c[5] == "1";
+      const EvaluationMetrics* prev = out.empty() ? nullptr : &out.back();
+      const bool next_index = prev != nullptr && m.after_episode == prev->after_episode && m.index == prev->index + 1;
+      const bool new_eval = m.index == 0 && (prev == nullptr || m.after_episode > prev->after_episode);
+      if (!std::isfinite(m.return_)) problem = "a non-finite return";
+      else if (m.length < 1) problem = "length " + std::to_string(m.length);
+      else if (!next_index && !new_eval) problem = "evaluation ids out of order";
+      if (problem.empty()) out.push_back(m);
+    } catch (const std::exception& e) {
+      problem = std::string("malformed (") + e.what() + ")";
+    }
+    if (!problem.empty()) {
+      throw std::runtime_error("read_evaluations_csv: '" + path + "' line " + std::to_string(line_no) + ": " + problem);
+    }
+  }
+  return out;
+}
+
 void validate_episodes(const std::vector<EpisodeMetrics>& episodes, const std::string& path) {
   for (size_t i = 0; i < episodes.size(); ++i) {
     const EpisodeMetrics& m = episodes[i];
@@ -248,11 +300,13 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
     std::snprintf(buf, sizeof buf, "%.*f", digits, v);
     return std::string(buf);
   };
+  const bool evals = std::any_of(runs.begin(), runs.end(), [](const RunRecord& r) { return !r.evaluations.empty(); });
   std::string md = "# " + title + "\n\n" + scale + "\n\n";
-  md += "| strategy | runs | mean return (all episodes) | mean return (last 20%) | mean horizon | env steps/s | run s |\n";
-  md += "|---|---|---|---|---|---|---|\n";
+  md += "| strategy | runs | mean return (all episodes) | mean return (last 20%) | mean horizon | env steps/s | run s |";
+  md += evals ? " greedy return (last evaluation) | greedy return (all evaluations) |\n" : "\n";
+  md += evals ? "|---|---|---|---|---|---|---|---|---|\n" : "|---|---|---|---|---|---|---|\n";
   for (const std::string& s : strategies) {
-    std::vector<double> all, last, horizon, sps;
+    std::vector<double> all, last, horizon, sps, eval_last, eval_all;
     double wall = 0;
     int64_t n = 0, failed = 0;
     for (const RunRecord& r : runs) {
@@ -271,6 +325,16 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
         secs += m.wall_seconds;
         h.push_back(m.mean_horizon);
       }
+      if (!r.evaluations.empty()) {
+        double sum_eval = 0, sum_final = 0;
+        int64_t n_final = 0;
+        for (const EvaluationMetrics& v : r.evaluations) {
+          sum_eval += v.return_;
+          if (v.after_episode == r.evaluations.back().after_episode) sum_final += v.return_, ++n_final;
+        }
+        eval_all.push_back(sum_eval / static_cast<double>(r.evaluations.size()));
+        eval_last.push_back(sum_final / static_cast<double>(n_final));
+      }
       all.push_back(sum / static_cast<double>(e));
       last.push_back(sum_last / static_cast<double>(tail));
       horizon.push_back(mean_ci(h).mean);
@@ -281,11 +345,22 @@ std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vect
     const MeanCi a = mean_ci(all), l = mean_ci(last), h = mean_ci(horizon);
     md += "| " + s + " | " + std::to_string(n) + (failed ? " + " + std::to_string(failed) + " failed" : "") + " | " + fmt(a.mean, 1) + " ± " + fmt(a.ci95, 1) + " | " +
           fmt(l.mean, 1) + " ± " + fmt(l.ci95, 1) + " | " + fmt(h.mean, 2) + " | " + fmt(median(sps), 1) + " | " +
-          fmt(wall, 0) + " |\n";
+          fmt(wall, 0) + " |";
+    if (evals) {
+      const MeanCi vl = mean_ci(eval_last), va = mean_ci(eval_all);
+      md += " " + fmt(vl.n ? vl.mean : std::nan(""), 1) + " ± " + fmt(vl.ci95, 1) + " | " +
+            fmt(va.n ? va.mean : std::nan(""), 1) + " ± " + fmt(va.ci95, 1) + " |";
+    }
+    md += "\n";
   }
   md += "\n± is the 95% confidence interval across seeds (Student t). Mean horizon: simulated transitions kept per "
         "start state, averaged over learning steps. env steps/s: median over runs, learning included. run s: seconds "
         "summed over the strategy's runs (compute time, not wall time of the parallel experiment).\n";
+  if (evals) {
+    md += "Greedy return: the agent's greedy policy (no exploration, no learning) on a separately seeded env "
+          "(evaluations.csv per run); per run the mean over the episodes of its last evaluation, or of all, then "
+          "mean and 95% CI across seeds.\n";
+  }
   const std::string failures = failed_runs_report(runs);
   if (!failures.empty()) md += "\n**Failed runs** (diverged; not in the means above):\n\n" + failures;
   const std::string missing = missing_runs_report(runs);
@@ -317,7 +392,8 @@ namespace {
 // Whether `name` is a temporary of write_file_atomic for one of the files a comparison writes:
 // "<file>.tmp.XXXXXX" (mkstemp's six characters).
 bool is_comparison_temporary(const std::string& name) {
-  static const char* files[] = {"config.txt", "aggregate.csv", "summary.md", "episodes.csv", "episodes.jsonl", "FAILED", "config.toml"};
+  static const char* files[] = {"config.txt",     "aggregate.csv", "summary.md", "episodes.csv",
+                                "episodes.jsonl", "FAILED",        "config.toml", "evaluations.csv"};
   for (const char* f : files) {
     const std::string prefix = std::string(f) + ".tmp.";
     if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0) return true;
@@ -352,7 +428,8 @@ void remove_stale_temporaries(const std::filesystem::path& out) {
 }
 
 // An flock on `path` (created if needed) held for the object's life; the OS drops it when the
-// process dies however it dies. locked() is false when another process holds it.
+// process dies however it dies. locked() is false when another holder has it (LOCK_NB); any other
+// failure (the file cannot be created, ENOLCK on a file system without locks) throws.
 class FileLock {
  public:
   FileLock(const std::string& path, int operation) {
@@ -363,9 +440,17 @@ class FileLock {
       rc = ::flock(fd_, operation);
     } while (rc != 0 && errno == EINTR);
     if (rc != 0) {
+      const int err = errno;
       ::close(fd_);
       fd_ = -1;
+      if (err != EWOULDBLOCK) throw std::runtime_error("cannot lock " + path + ": " + std::strerror(err));
     }
+  }
+  // Gives up ownership of the descriptor (and so the lock, for the life of the process).
+  int release() {
+    const int fd = fd_;
+    fd_ = -1;
+    return fd;
   }
   ~FileLock() {
     if (fd_ >= 0) ::close(fd_);
@@ -391,24 +476,30 @@ void claim_output_folder(const std::string& out, const std::string& config_text,
   // process ends however it ends.
   const std::string lock_path = (std::filesystem::path(out) / ".lock").string();
   static std::mutex lock_mu;
-  static std::map<std::string, int> held;
+  static std::map<std::string, FolderAccess> held;
   {
     std::lock_guard<std::mutex> guard(lock_mu);
     const std::string key = std::filesystem::weakly_canonical(out).string();
-    if (held.count(key) == 0) {
-      const int fd = ::open(lock_path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-      if (fd < 0) {
-        throw std::invalid_argument("--out '" + out + "' is not writable (cannot create " + lock_path +
-                                    "): " + std::strerror(errno));
+    const auto it = held.find(key);
+    if (it != held.end() && it->second == FolderAccess::kShared && access == FolderAccess::kExclusive) {
+      // flock cannot turn a shared lock into an exclusive one atomically (a failed attempt drops it).
+      throw std::invalid_argument("--out '" + out + "' is held shared by this process; expected the same access again");
+    }
+    if (it == held.end()) {
+      std::optional<FileLock> lock;
+      try {
+        lock.emplace(lock_path, (access == FolderAccess::kExclusive ? LOCK_EX : LOCK_SH) | LOCK_NB);
+      } catch (const std::runtime_error& e) {
+        throw std::invalid_argument("--out '" + out + "' is not writable (" + e.what() + ")");
       }
-      if (::flock(fd, (access == FolderAccess::kExclusive ? LOCK_EX : LOCK_SH) | LOCK_NB) != 0) {
-        ::close(fd);
+      if (!lock->locked()) {
         throw std::invalid_argument(
             "--out '" + out + "' is in use by another invocation (" + lock_path + " is locked" +
             (access == FolderAccess::kShared ? " by an invocation that is not a shard" : "") +
             "); wait for it to finish or choose another --out");
       }
-      held[key] = fd;
+      lock->release();  // held until the process exits
+      held[key] = access;
     }
   }
   // Shards that start at the same moment check and write config.txt one at a time.
@@ -503,7 +594,7 @@ void Shard::validate() const {
 }
 
 namespace {
-// A non-negative decimal integer below 2^53, or nullopt.
+// A non-negative decimal integer of at most 15 digits, or nullopt.
 std::optional<int64_t> parse_count(const std::string& s) {
   if (s.empty() || s.size() > 15 || s.find_first_not_of("0123456789") != std::string::npos) return std::nullopt;
   return std::stoll(s);
@@ -520,20 +611,24 @@ Shard parse_shard(const std::string& text) {
   return s;
 }
 
-std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min, const char* task_count) {
-  if (task_id == nullptr || task_count == nullptr) return std::nullopt;
-  const auto id = parse_count(task_id), n = parse_count(task_count);
-  const auto lo = task_min == nullptr ? std::optional<int64_t>(0) : parse_count(task_min);
-  if (!id || !n || !lo || *id < *lo) {
-    throw std::invalid_argument(std::string("SLURM_ARRAY_TASK_ID = '") + task_id + "', SLURM_ARRAY_TASK_MIN = '" +
-                                (task_min ? task_min : "") + "', SLURM_ARRAY_TASK_COUNT = '" + task_count +
-                                "' give no shard; expected integers with MIN <= ID < MIN + COUNT (or pass --shard I/N)");
+std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min, const char* task_max,
+                                      const char* task_count) {
+  if (task_id == nullptr) return std::nullopt;
+  const auto text = [](const char* v) { return std::string(v ? v : "(unset)"); };
+  const std::string all = "SLURM_ARRAY_TASK_ID = " + text(task_id) + ", _MIN = " + text(task_min) + ", _MAX = " +
+                          text(task_max) + ", _COUNT = " + text(task_count);
+  const auto id = parse_count(task_id);
+  const auto lo = task_min ? parse_count(task_min) : std::nullopt, hi = task_max ? parse_count(task_max) : std::nullopt;
+  const auto n = task_count ? parse_count(task_count) : std::nullopt;
+  if (!id || !lo || !hi || !n) {
+    throw std::invalid_argument(all + " give no shard; expected the four integers of a job array (or pass --shard I/N)");
+  }
+  // Ids MIN..MAX one apart: otherwise (a step, --array=0-62:2, or a list) ID - MIN is no index.
+  if (*hi < *lo || *hi - *lo + 1 != *n || *id < *lo || *id > *hi) {
+    throw std::invalid_argument(all + " is not an array of consecutive ids (MAX - MIN + 1 = COUNT, MIN <= ID <= MAX); "
+                                "expected --array=A-B without a step, or --shard I/N");
   }
   Shard s{*id - *lo, *n};
-  if (s.index >= s.count) {
-    throw std::invalid_argument("SLURM_ARRAY_TASK_ID = " + std::string(task_id) + " is not below SLURM_ARRAY_TASK_MIN + "
-                                "SLURM_ARRAY_TASK_COUNT; an array with a step (--array=0-15:2) needs --shard I/N");
-  }
   s.validate();
   return s;
 }
@@ -571,6 +666,11 @@ namespace {
 
 enum class OnDisk { kComplete, kFailed, kAbsent };
 
+// evaluations.csv next to a run's episodes.csv.
+std::string evaluations_path(const std::string& episodes_csv_path) {
+  return (std::filesystem::path(episodes_csv_path).parent_path() / "evaluations.csv").string();
+}
+
 // What the run folder of `rec.spec` holds, as a resume reads it: a FAILED marker (its text into
 // rec.failure), a complete validated CSV (its episodes into rec.episodes), or neither (a CSV that
 // is short or does not validate counts as absent, with a log line).
@@ -597,6 +697,7 @@ OnDisk load_run(RunRecord& rec, const ComparisonOptions& options, bool log) {
       std::vector<EpisodeMetrics> done = read_episodes_csv(path);
       validate_episodes(done, path);
       if (static_cast<int64_t>(done.size()) == options.episodes) {
+        if (options.evaluations) rec.evaluations = read_evaluations_csv(evaluations_path(path));
         rec.episodes = std::move(done);
         rec.resumed = true;
         return OnDisk::kComplete;
@@ -699,27 +800,36 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
       const size_t slot = next.fetch_add(1);
       if (slot >= todo.size()) return;
       RunRecord& rec = records[todo[slot]];
+      const std::filesystem::path folder = std::filesystem::path(run_csv_path(options.out, rec.spec)).parent_path();
+      // Held until the run's files (or its FAILED marker) are written. A whole sweep owns the
+      // folder exclusively and needs no claims.
+      std::optional<FileLock> claim;
       try {
-        const std::filesystem::path folder = std::filesystem::path(run_csv_path(options.out, rec.spec)).parent_path();
-        std::filesystem::create_directories(folder);
-        const FileLock claim((folder / ".claim").string(), LOCK_EX | LOCK_NB);
-        // Claimed by another process, or finished by one since the scan: not this one's to run.
-        if (!claim.locked() || load_run(rec, options, /*log=*/false) != OnDisk::kAbsent) {
-          rec.missing = !claim.locked();
-          ++runs_skipped;
-          cv.notify_all();
-          continue;
+        if (!options.shard.whole()) {
+          std::filesystem::create_directories(folder);
+          claim.emplace((folder / ".claim").string(), LOCK_EX | LOCK_NB);
+          // Claimed by another process, or finished by one since the scan: not this one's to run.
+          if (!claim->locked() || load_run(rec, options, /*log=*/false) != OnDisk::kAbsent) {
+            rec.missing = !claim->locked();
+            ++runs_skipped;
+            cv.notify_all();
+            continue;
+          }
+          remove_stale_temporaries_in(folder);
         }
-        if (!options.shard.whole()) remove_stale_temporaries_in(folder);
-        rec.episodes = run(rec.spec, [&](const EpisodeMetrics&) {
+        RunResult result = run(rec.spec, [&](const EpisodeMetrics&) {
           ++episodes_done;
           return !failed.load();
         });
+        rec.episodes = std::move(result.episodes);
+        rec.evaluations = std::move(result.evaluations);
         // A run cut short by another run's failure is incomplete: not written, redone on resume.
         if (static_cast<int64_t>(rec.episodes.size()) != options.episodes) return;
         // The CSV last: its presence is what marks the run done.
-        write_file_atomic((std::filesystem::path(run_csv_path(options.out, rec.spec)).parent_path() / "episodes.jsonl").string(),
-                          episodes_jsonl(rec.spec, rec.episodes));
+        if (options.evaluations) {
+          write_file_atomic(evaluations_path(run_csv_path(options.out, rec.spec)), evaluations_csv(rec.evaluations));
+        }
+        write_file_atomic((folder / "episodes.jsonl").string(), episodes_jsonl(rec.spec, rec.episodes));
         write_file_atomic(run_csv_path(options.out, rec.spec), episodes_csv(rec.episodes));
         ++runs_done;
         spdlog::info("done: {} seed {} ({} episodes)", rec.spec.strategy, rec.spec.seed, rec.episodes.size());
@@ -789,19 +899,31 @@ int run_sweep(const std::vector<std::string>& strategies, int64_t first_seed, in
   for (int64_t s = 0; s < seeds; ++s) {
     for (const std::string& strategy : strategies) specs.push_back({strategy, static_cast<uint64_t>(first_seed + s)});
   }
+  // Aggregating a folder that holds no sweep is a mistyped --out, not an empty result.
+  if (options.aggregate_only && !std::filesystem::exists(std::filesystem::path(c.out) / "config.txt")) {
+    throw std::invalid_argument("--aggregate-only: --out '" + c.out + "' holds no sweep (no config.txt); expected the "
+                                "folder of the sweep to aggregate");
+  }
   claim_output_folder(c.out, options.config_text,
                       shard || options.aggregate_only ? FolderAccess::kShared : FolderAccess::kExclusive);
   if (!options.config_toml.empty()) write_file_atomic(c.out + "/config.toml", options.config_toml);
   spdlog::info("{}", options.scale);
   const std::vector<RunRecord> records = options.aggregate_only ? collect_comparison(specs, c) : run_comparison(specs, c, run);
-  int code = report_failures(records);
   if (shard) {
-    size_t done = 0, missing = 0;
-    for (const RunRecord& r : records) (r.missing ? missing : done) += 1;
+    // A shard answers for the runs it ran: other shards' diverged runs are theirs (and the
+    // aggregation's) to report.
+    std::vector<RunRecord> ran_here;
+    size_t missing = 0;
+    for (const RunRecord& r : records) {
+      if (r.missing) ++missing;
+      if (r.failed() && !r.resumed) ran_here.push_back(r);
+    }
     spdlog::info("shard {}: {} of {} runs complete or failed, {} with other shards; once every shard is done, run the "
-                 "same command with --aggregate-only instead of --shard", c.shard.label(), done, records.size(), missing);
-    return code;
+                 "same command with --aggregate-only instead of --shard", c.shard.label(), records.size() - missing,
+                 records.size(), missing);
+    return report_failures(ran_here);
   }
+  int code = report_failures(records);
   const std::string summary = write_comparison_outputs(records, strategies, c.out, options.title, options.scale);
   spdlog::info("wrote {}/aggregate.csv and {}/summary.md", c.out, c.out);
   std::printf("%s", summary.c_str());
@@ -811,9 +933,7 @@ int run_sweep(const std::vector<std::string>& strategies, int64_t first_seed, in
   }
   const std::string missing = missing_runs_report(records);
   if (!missing.empty()) {
-    spdlog::error("{} runs are missing (not complete in {}; the outputs cover the others):\n{}",
-                  std::count_if(records.begin(), records.end(), [](const RunRecord& r) { return r.missing; }), c.out,
-                  missing);
+    spdlog::error("runs are missing (not complete in {}; the outputs cover the others):\n{}", c.out, missing);
     code = 1;
   }
   return code;

@@ -25,6 +25,9 @@ struct RunSpec {
 struct RunRecord {
   RunSpec spec;
   std::vector<EpisodeMetrics> episodes;
+  /// Greedy evaluation episodes (train_and_evaluate), empty when the sweep does not evaluate;
+  /// on disk as evaluations.csv next to episodes.csv.
+  std::vector<EvaluationMetrics> evaluations;
   /// Whether the record was loaded from an earlier invocation's CSV instead of run now.
   bool resumed = false;
   /// Empty for a completed run; for a run that diverged (DivergenceError), what diverged and
@@ -48,12 +51,13 @@ struct Shard {
 };
 /// Parses "I/N" (0-based I). Throws std::invalid_argument naming the text and what was expected.
 Shard parse_shard(const std::string& text);
-/// The shard a Slurm job array task is: index SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN (MIN
-/// taken as 0 when unset) of SLURM_ARRAY_TASK_COUNT. The three arguments are those variables'
-/// values (nullptr when unset); returns nullopt when the task id or count is unset. Throws
-/// std::invalid_argument on values that are not integers or give no valid shard (an array with
-/// a step, --array=0-15:2, has ids that are not consecutive: pass --shard instead).
-std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min, const char* task_count);
+/// The shard a Slurm job array task is: index SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of
+/// SLURM_ARRAY_TASK_COUNT. The arguments are those variables' values and SLURM_ARRAY_TASK_MAX's
+/// (nullptr when unset); returns nullopt when the task id is unset (not an array task). Throws
+/// std::invalid_argument when any of the four is missing or not an integer, or the ids are not
+/// consecutive (MAX - MIN + 1 != COUNT: a step, --array=0-62:2, or a list): pass --shard then.
+std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min, const char* task_max,
+                                      const char* task_count);
 
 /// A run's estimated cost relative to a run without rollouts: 1 + 0.6 x the maximum horizon of
 /// the rule `rollout` builds. The factor is the measured cost of one rollout step
@@ -75,6 +79,13 @@ std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes);
 /// ({"strategy":"fixed5","seed":0,"episode":0,"return":21,...,"terminated":true,"truncated":false};
 /// non-finite values are null), written as episodes.jsonl next to episodes.csv for pandas/jq.
 std::string episodes_jsonl(const RunSpec& run, const std::vector<EpisodeMetrics>& episodes);
+/// Per-run evaluation CSV: after_episode,index,return,length,terminated,truncated.
+std::string evaluations_csv(const std::vector<EvaluationMetrics>& evaluations);
+/// Parses what evaluations_csv wrote and checks it (finite returns, lengths >= 1, after_episode
+/// increasing by evaluation, index 0..M-1 within each). Throws std::runtime_error naming the path
+/// and line.
+std::vector<EvaluationMetrics> read_evaluations_csv(const std::string& path);
+
 /// Parses what episodes_csv wrote. Throws std::runtime_error naming the path and line on a
 /// malformed file, and when the file does not exist.
 std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path);
@@ -116,7 +127,8 @@ std::string aggregate_csv(const std::vector<AggregateRow>& rows);
 
 /// Markdown table per strategy: runs, mean return over all episodes (mean over seeds of each
 /// run's mean, with 95% CI), the same over the last 20% of episodes, mean horizon, env steps/s
-/// (median over runs), wall time. `title` and `scale` head the file. Failed runs are counted
+/// (median over runs), wall time; when runs evaluate, two more columns: the greedy return of
+/// the last evaluation and over all evaluations (each run's mean, then mean and CI over seeds). `title` and `scale` head the file. Failed runs are counted
 /// in the runs column ("2 + 1 failed") and listed below the table; they have no returns. Missing
 /// runs (RunRecord::missing) are listed below it too.
 std::string summary_markdown(const std::vector<RunRecord>& runs, const std::vector<std::string>& strategies,
@@ -166,6 +178,9 @@ struct ComparisonOptions {
   int64_t jobs = 2;  ///< runs in parallel (one thread each)
   /// Expected episodes per run: a CSV with this many rows counts as done and is reused.
   int64_t episodes = 0;
+  /// Whether runs evaluate (LoopOptions::eval_every_ > 0): a run then counts as done only with
+  /// a valid evaluations.csv too.
+  bool evaluations = false;
   double progress_seconds = 15.0;  ///< period of the progress log line
   /// The slice of `specs` this invocation runs (shard_runs). A shard then also takes on runs of
   /// the other shards that nobody has claimed yet (dearest first), so shards that start
@@ -177,8 +192,17 @@ struct ComparisonOptions {
   std::function<double(const RunSpec&)> cost;
 };
 
+/// What one run returns: its training episodes and (when it evaluates) its evaluation episodes.
+/// Implicit from a vector of episodes, so a run function may return train()'s result as it is.
+struct RunResult {
+  std::vector<EpisodeMetrics> episodes;
+  std::vector<EvaluationMetrics> evaluations;
+  RunResult(std::vector<EpisodeMetrics> e = {}) : episodes(std::move(e)) {}  // NOLINT: implicit on purpose
+  RunResult(TrainResult t) : episodes(std::move(t.episodes)), evaluations(std::move(t.evaluations)) {}  // NOLINT
+};
+
 /// Performs one run; `on_episode` must be called after each episode (progress counting).
-using RunFunction = std::function<std::vector<EpisodeMetrics>(const RunSpec&, const EpisodeCallback& on_episode)>;
+using RunFunction = std::function<RunResult(const RunSpec&, const EpisodeCallback& on_episode)>;
 
 /// Runs every spec not already complete on disk, `jobs` at a time, writing each run's CSV
 /// atomically when it finishes, and logs a progress line (runs done, episodes, ETA). Returns the

@@ -34,9 +34,20 @@ struct LoopOptions {
   /// and is reported with the steps it had. Default: 0.
   int64_t max_steps_ = 0;
 
+  /// Greedy evaluation (train_and_evaluate): after every eval_every_-th training episode, run
+  /// eval_episodes_ episodes of Agent::act_greedy on the evaluation env. 0: never. Default: 0.
+  int64_t eval_every_ = 0;
+  /// Evaluation episodes each time. Default: 5.
+  int64_t eval_episodes_ = 5;
+  /// Seed of the evaluation env's first reset (RunRngs::eval_env_seed); later evaluation
+  /// episodes continue its generator. Default: 0.
+  uint64_t eval_env_seed_ = 0;
   LoopOptions& episodes(int64_t v) { episodes_ = v; return *this; }
   LoopOptions& env_seed(uint64_t v) { env_seed_ = v; return *this; }
   LoopOptions& max_steps(int64_t v) { max_steps_ = v; return *this; }
+  LoopOptions& eval_every(int64_t v) { eval_every_ = v; return *this; }
+  LoopOptions& eval_episodes(int64_t v) { eval_episodes_ = v; return *this; }
+  LoopOptions& eval_env_seed(uint64_t v) { eval_env_seed_ = v; return *this; }
   void validate() const;
 };
 
@@ -44,7 +55,33 @@ struct LoopOptions {
 using EpisodeCallback = std::function<bool(const EpisodeMetrics&)>;
 
 /// Runs `options.episodes` episodes of `agent` on `env`. Returns the metrics of every episode.
+/// options.eval_every_ must be 0 (evaluation needs train_and_evaluate's second env).
 std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& options,
                                   const EpisodeCallback& on_episode = {});
+
+/// One greedy evaluation episode.
+struct EvaluationMetrics {
+  int64_t after_episode = 0;  ///< training episodes completed before it (eval_every_, 2 eval_every_, ...)
+  int64_t index = 0;          ///< 0 .. eval_episodes_ - 1 within that evaluation
+  double return_ = 0.0;       ///< undiscounted sum of rewards
+  int64_t length = 0;         ///< env steps
+  bool terminated = false, truncated = false;
+};
+
+/// What train_and_evaluate returns: every training episode, then every evaluation episode in order.
+struct TrainResult {
+  std::vector<EpisodeMetrics> episodes;
+  std::vector<EvaluationMetrics> evaluations;
+};
+
+/// train() with greedy evaluation: after every options.eval_every_-th training episode,
+/// options.eval_episodes_ episodes of agent.act_greedy on `eval_env` (another instance of the
+/// env; its first reset is seeded options.eval_env_seed_). Evaluation episodes neither observe
+/// nor update and are not counted in the training steps, max_steps_ or wall time, and an agent
+/// that keeps act_greedy off its training generators (the contract of Agent::act_greedy) trains
+/// exactly as without them. Throws std::invalid_argument when evaluation is on and the agent
+/// has no greedy policy (before any step).
+TrainResult train_and_evaluate(Env& env, Env& eval_env, Agent& agent, const LoopOptions& options,
+                               const EpisodeCallback& on_episode = {});
 
 }  // namespace ar

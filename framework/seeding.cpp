@@ -27,7 +27,9 @@ RunRngs::RunRngs(uint64_t s)
       exploration(make_generator(derive_seed(s, RngStream::kExploration))),
       model_init(make_generator(derive_seed(s, RngStream::kModelInit))),
       dropout(make_generator(derive_seed(s, RngStream::kDropout))),
-      replay(make_generator(derive_seed(s, RngStream::kReplay))) {}
+      replay(make_generator(derive_seed(s, RngStream::kReplay))),
+      eval_env_seed(derive_seed(s, RngStream::kEvalEnv)),
+      evaluation(make_generator(derive_seed(s, RngStream::kEvaluation))) {}
 
 double uniform01(at::Generator& gen) {
   auto* impl = at::check_generator<at::CPUGeneratorImpl>(gen);

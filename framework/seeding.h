@@ -16,6 +16,8 @@ enum class RngStream : uint64_t {
   kModelInit = 3,    ///< parameter initialisation
   kDropout = 4,      ///< MC-dropout masks and rollout particle noise
   kReplay = 5,       ///< minibatch and normalizer-sample indices
+  kEvalEnv = 6,      ///< resets of the evaluation env (greedy episodes)
+  kEvaluation = 7,   ///< an agent's draws while acting greedily (MC-dropout samples of its Q)
 };
 
 /// A 64-bit seed for `stream` from the experiment `seed`: splitmix64 over (seed, stream), so
@@ -36,6 +38,10 @@ struct RunRngs {
   at::Generator model_init;
   at::Generator dropout;
   at::Generator replay;
+  /// Seed for the evaluation env's first reset (LoopOptions::eval_env_seed_).
+  uint64_t eval_env_seed;
+  /// Draws of Agent::act_greedy, so evaluating never moves the training streams.
+  at::Generator evaluation;
 };
 
 /// A uniform double in [0, 1) from 53 bits of `gen` (cheaper than a one-element tensor draw).

@@ -2,6 +2,9 @@
 // tests of imagined states that ModelLearner builds (known, none, learned).
 #include "agents/agent_util.h"
 #include "agents/model_learner.h"
+#include "agents/registry.h"
+#include "envs/registry.h"
+#include "framework/loop.h"
 #include "envs/cartpole.h"
 #include "envs/termination.h"
 #include "framework/seeding.h"
@@ -149,6 +152,41 @@ TEST(ImaginedTermination, LearnedClassifierFindsCartPolesFailureTestFromRealTran
   // (a false positive ends an imagined trajectory early, so that rate must be small).
   EXPECT_GT(recall, 0.9) << "false positive rate " << false_positive_rate;
   EXPECT_LT(false_positive_rate, 0.01) << "recall " << recall;
+}
+
+TEST(Evaluation, GreedyEpisodesLeaveEveryAgentsTrainingUnchanged) {
+  // Each built-in agent's act_greedy draws nothing from its training streams: the training
+  // episodes with evaluation after every episode equal those without, bit for bit.
+  for (const auto& [agent_label, env_id] : std::vector<std::pair<std::string, std::string>>{
+           {"vlearning", "CartPole-v1"}, {"dynaq", "CartPole-v1"}, {"ddpg", "Pendulum-v1"}}) {
+    std::vector<EpisodeMetrics> runs[2];
+    std::vector<EvaluationMetrics> evals;
+    for (int with_eval = 0; with_eval < 2; ++with_eval) {
+      std::unique_ptr<Env> env = make_env(env_id), eval_env = make_env(env_id);
+      const RunRngs rngs(3);
+      const AgentContext c{env->observation_space(), env->action_space(), termination_fn(env_id), rngs,
+                           RolloutOptions().strategy("fixed2")};
+      std::unique_ptr<Agent> agent = agent_registry().make(agent_label, c);
+      ASSERT_TRUE(agent->has_greedy()) << agent_label;
+      const LoopOptions o = LoopOptions()
+                                .episodes(3)
+                                .max_steps(120)
+                                .env_seed(rngs.env_seed)
+                                .eval_every(with_eval ? 1 : 0)
+                                .eval_episodes(1)
+                                .eval_env_seed(rngs.eval_env_seed);
+      TrainResult r = train_and_evaluate(*env, *eval_env, *agent, o);
+      runs[with_eval] = r.episodes;
+      if (with_eval) evals = r.evaluations;
+    }
+    ASSERT_EQ(runs[0].size(), runs[1].size()) << agent_label;
+    for (size_t e = 0; e < runs[0].size(); ++e) {
+      EXPECT_EQ(runs[0][e].return_, runs[1][e].return_) << agent_label << " episode " << e;
+      EXPECT_EQ(runs[0][e].length, runs[1][e].length) << agent_label << " episode " << e;
+    }
+    EXPECT_EQ(evals.size(), runs[1].size()) << agent_label;
+    for (const auto& v : evals) EXPECT_TRUE(std::isfinite(v.return_) && v.length > 0) << agent_label;
+  }
 }
 
 }  // namespace

@@ -39,7 +39,8 @@ def main():
     base = ["--strategies", "none,fixed1,fixed3,adaptive", "--seeds", "3", "--episodes", "3", "--no-plots",
             "--jobs", "1"]
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    for k in ("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_MIN", "SLURM_ARRAY_TASK_COUNT"):
+    for k in ("SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_MIN", "SLURM_ARRAY_TASK_MAX", "SLURM_ARRAY_TASK_COUNT",
+              "SLURM_JOB_ID"):
         env.pop(k, None)
     tmp = tempfile.mkdtemp(prefix="ar_shards_")
     try:
@@ -54,8 +55,9 @@ def main():
         # Shard 0 of 3 killed mid-sweep; then its successor and the other two start together,
         # shard 2 chosen by Slurm's variables of an --array=1-3 job (task 3 is index 2).
         sharded = os.path.join(tmp, "sharded")
+        victim_log = open(os.path.join(tmp, "victim.log"), "w")
         victim = subprocess.Popen([a.main] + base + ["--out", sharded, "--shard", "0/3"], env=env,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                  stdout=victim_log, stderr=subprocess.STDOUT)
         # Killed once its first run is on disk, so it dies holding the claim of its second.
         deadline = time.time() + 300
         while time.time() < deadline and victim.poll() is None and not any(
@@ -63,17 +65,35 @@ def main():
             time.sleep(0.05)
         victim.send_signal(signal.SIGKILL)
         victim.wait()
+        victim_log.close()
         done = sum("episodes.csv" in fs for _, _, fs in os.walk(sharded))
         check(1 <= done < 12, f"the killed shard left a partial sweep ({done} of 12 runs)")
+        # What a writer killed between write and rename leaves, in a run nobody has finished.
+        unfinished = next(os.path.join(sharded, s, f"seed_{n}") for n in range(3)
+                          for s in ("adaptive", "fixed3", "fixed1", "none")
+                          if not os.path.exists(os.path.join(sharded, s, f"seed_{n}", "episodes.csv")))
+        os.makedirs(unfinished, exist_ok=True)
+        planted = os.path.join(unfinished, "episodes.csv.tmp.AbC123")
+        open(planted, "w").write("half")
         procs = [subprocess.Popen([a.main] + base + ["--out", sharded] + extra, env=dict(env, **extra_env),
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
                  for extra, extra_env in (
                      (["--shard", "0/3"], {}), (["--shard", "1/3"], {}),
-                     ([], {"SLURM_ARRAY_TASK_ID": "3", "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_COUNT": "3"}))]
+                     ([], {"SLURM_ARRAY_TASK_ID": "3", "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_MAX": "3",
+                           "SLURM_ARRAY_TASK_COUNT": "3"}))]
         outs = [p.communicate(timeout=900)[0] for p in procs]
         for i, p in enumerate(procs):
             check(p.returncode == 0, f"shard {i}/3: exit 0 (got {p.returncode}: {outs[i][-300:]!r})")
         check("shard 2/3" in outs[2], "the Slurm variables select shard 2/3")
+        # Each run done by exactly one process, the killed one included.
+        logs = [open(os.path.join(tmp, "victim.log")).read()] + outs
+        done_lines = [line.split("done: ")[1].split(" (")[0] for log_ in logs for line in log_.splitlines()
+                      if "] done: " in line]
+        check(len(done_lines) == 12 and len(set(done_lines)) == 12,
+              f"every run done once across the shards ({len(done_lines)} done lines, {len(set(done_lines))} distinct)")
+        check(not os.path.exists(planted), "a killed writer's temporary file is removed by the run's claimer")
+        keys = [line.split("=")[0] for line in open(os.path.join(sharded, "config.toml"))]
+        check("shard" not in keys and "aggregate-only" not in keys, f"a shard's config.toml names no shard ({keys})")
         check(not os.path.exists(os.path.join(sharded, "aggregate.csv")), "shards write no aggregate")
         tmp_left = [f for d, _, fs in os.walk(sharded) for f in fs if ".tmp." in f]
         check(not tmp_left, f"no temporary files left ({tmp_left})")
@@ -86,7 +106,7 @@ def main():
         agg = [open(os.path.join(d, "aggregate.csv")).read() for d in (os.path.join(tmp, "one"), sharded)]
         check(agg[0] == agg[1], "aggregate.csv byte-identical to one process")
         keys = [line.split("=")[0] for line in open(os.path.join(sharded, "config.toml"))]
-        check("shard" not in keys and "aggregate-only" not in keys, f"config.toml names no shard ({keys})")
+        check("aggregate-only" not in keys, f"the aggregation's config.toml names no aggregate-only ({keys})")
 
         # An incomplete folder (a shard alone takes every unclaimed run, so one run is removed):
         # what is there is aggregated, the rest listed, exit 1.
@@ -117,32 +137,44 @@ def main():
         for extra, extra_env, what in ((["--shard", "3/3"], {}, "I/N"), (["--shard", "1/0"], {}, "expected"),
                                        (["--shard", "x"], {}, "I/N"),
                                        (["--shard", "0/2", "--aggregate-only"], {}, "exclude each other"),
-                                       ([], {"SLURM_ARRAY_TASK_ID": "4", "SLURM_ARRAY_TASK_COUNT": "4"}, "SLURM")):
+                                       (["--aggregate-only"], {}, "holds no sweep"),
+                                       ([], {"SLURM_ARRAY_TASK_ID": "4", "SLURM_ARRAY_TASK_MIN": "0",
+                                             "SLURM_ARRAY_TASK_MAX": "3", "SLURM_ARRAY_TASK_COUNT": "4"}, "SLURM"),
+                                       ([], {"SLURM_ARRAY_TASK_ID": "2", "SLURM_ARRAY_TASK_MIN": "0",
+                                             "SLURM_ARRAY_TASK_MAX": "6", "SLURM_ARRAY_TASK_COUNT": "4"}, "consecutive"),
+                                       ([], {"SLURM_ARRAY_TASK_ID": "2"}, "four integers")):
             code, text = run(extra, "bad", extra_env)
             check(code == 2 and what in text, f"{extra} {extra_env}: exit 2 naming {what!r} (got {code}: {text[-200:]!r})")
             check(not os.path.exists(os.path.join(tmp, "bad")), f"{extra} {extra_env}: nothing written")
 
         # The job-array script under a stand-in sbatch: an --array submission runs its tasks at
-        # once with Slurm's variables (ids 1..N, as --array=1-N would); a --dependency=afterok
-        # submission runs its --wrap command afterwards. 3 shards, 2 seeds x 2 episodes.
+        # once with Slurm's variables (ids 1..N, as --array=1-N would); the dependent submission
+        # runs its --wrap command with sh afterwards. 3 shards, 2 seeds x 2 episodes.
         fake_bin = os.path.join(tmp, "bin")
         os.makedirs(fake_bin)
         with open(os.path.join(fake_bin, "sbatch"), "w") as f:
             f.write("""#!/usr/bin/env bash
 set -euo pipefail
 echo "sbatch $*" >> "$SBATCH_LOG"
-if [[ "$2" == --array=0-* ]]; then
-  n=$(( ${2#--array=0-} + 1 )); script=$3; shift 3
+array=""
+while [[ "$1" == --* && "$1" != --wrap ]]; do
+  case "$1" in --array=0-*) array=${1#--array=0-} ;; esac
+  shift
+done
+if [ -n "$array" ]; then
+  n=$(( array + 1 )); script=$1; shift
   pids=()
   for ((i = 1; i <= n; i++)); do
-    SLURM_ARRAY_TASK_ID=$i SLURM_ARRAY_TASK_MIN=1 SLURM_ARRAY_TASK_COUNT=$n bash "$script" "$@" > "$SBATCH_LOG.task$i" 2>&1 &
+    SLURM_JOB_ID=$((100 + i)) SLURM_ARRAY_TASK_ID=$i SLURM_ARRAY_TASK_MIN=1 SLURM_ARRAY_TASK_MAX=$n \
+      SLURM_ARRAY_TASK_COUNT=$n bash "$script" "$@" > "$SBATCH_LOG.task$i" 2>&1 &
     pids+=($!)
   done
-  for p in "${pids[@]}"; do wait "$p" || { echo "task failed" >> "$SBATCH_LOG"; exit 1; }; done
-  echo 41
+  for p in "${pids[@]}"; do wait "$p" || echo "task failed" >> "$SBATCH_LOG"; done
+  echo "41;fake"
 else
-  bash -c "${@: -1}" > "$SBATCH_LOG.aggregate" 2>&1 || { echo "aggregate failed" >> "$SBATCH_LOG"; exit 1; }
-  echo 42
+  # Slurm runs --wrap with /bin/sh.
+  sh -c "${@: -1}" > "$SBATCH_LOG.aggregate" 2>&1 || echo "aggregate failed" >> "$SBATCH_LOG"
+  echo "42;fake"
 fi
 """)
         os.chmod(os.path.join(fake_bin, "sbatch"), 0o755)
@@ -155,7 +187,13 @@ fi
         check(p.returncode == 0 and "submitted array 41 (3 tasks) and aggregate job 42" in p.stdout,
               f"paper_full.sbatch submits the array and the aggregate job ({p.returncode}: {(p.stdout + p.stderr)[-300:]!r})")
         submitted = open(log).read() if os.path.exists(log) else ""
-        check("--dependency=afterok:41" in submitted and "failed" not in submitted, f"afterok on the array ({submitted!r})")
+        check("--dependency=afterany:41 " in submitted and "failed" not in submitted,
+              f"the aggregate job waits for the whole array ({submitted!r})")
+        # Run with sbatch instead of bash, or with a bad count: refused before anything is queued.
+        for extra_env, what in (({"SLURM_JOB_ID": "7"}, "not with sbatch"), ({"SHARDS": "08"}, "SHARDS=08")):
+            p = subprocess.run(["bash", os.path.abspath(a.sbatch_script), os.path.join(tmp, "slurm_bad")] + small,
+                               capture_output=True, text=True, env=dict(senv, **extra_env), timeout=60, cwd=tmp)
+            check(p.returncode == 2 and what in p.stderr, f"paper_full.sbatch with {extra_env}: exit 2 ({p.returncode}: {p.stderr!r})")
         p1 = subprocess.run([a.main, "--seeds", "2", "--episodes", "2", "--no-plots", "--out", os.path.join(tmp, "slurm_one")]
                             + small, capture_output=True, text=True, env=env, timeout=900)
         check(p1.returncode == 0, f"the same sweep in one process: exit 0 ({p1.returncode})")

@@ -297,19 +297,26 @@ TEST(Shard, ParsesIOfNAndRejectsEverythingElse) {
 }
 
 TEST(Shard, FollowsSlurmsArrayVariables) {
-  EXPECT_FALSE(shard_from_slurm(nullptr, nullptr, nullptr).has_value());
-  EXPECT_FALSE(shard_from_slurm("3", "0", nullptr).has_value());
-  const auto zero_based = shard_from_slurm("3", "0", "8");
+  EXPECT_FALSE(shard_from_slurm(nullptr, nullptr, nullptr, nullptr).has_value());  // not an array task
+  const auto zero_based = shard_from_slurm("3", "0", "7", "8");                       // --array=0-7
   ASSERT_TRUE(zero_based);
   EXPECT_EQ(zero_based->label(), "3/8");
-  const auto one_based = shard_from_slurm("8", "1", "8");  // --array=1-8
+  const auto one_based = shard_from_slurm("8", "1", "8", "8");  // --array=1-8
   ASSERT_TRUE(one_based);
   EXPECT_EQ(one_based->label(), "7/8");
-  EXPECT_EQ(shard_from_slurm("2", nullptr, "4")->label(), "2/4");
-  EXPECT_THROW(shard_from_slurm("8", "0", "8"), std::invalid_argument);   // a stepped array
-  EXPECT_THROW(shard_from_slurm("0", "1", "8"), std::invalid_argument);   // id below min
-  EXPECT_THROW(shard_from_slurm("x", "0", "8"), std::invalid_argument);
-  EXPECT_THROW(shard_from_slurm("1", "0", "0"), std::invalid_argument);
+  EXPECT_TRUE(shard_from_slurm("0", "0", "0", "1")->whole());
+  EXPECT_THROW(shard_from_slurm("3", "0", "7", nullptr), std::invalid_argument);  // count unset
+  EXPECT_THROW(shard_from_slurm("3", nullptr, "7", "8"), std::invalid_argument);  // min unset
+  EXPECT_THROW(shard_from_slurm("2", "0", "62", "32"), std::invalid_argument);    // --array=0-62:2
+  EXPECT_THROW(shard_from_slurm("3", "1", "7", "4"), std::invalid_argument);      // --array=1,3,5,7
+  EXPECT_THROW(shard_from_slurm("0", "1", "8", "8"), std::invalid_argument);      // id below min
+  EXPECT_THROW(shard_from_slurm("9", "1", "8", "8"), std::invalid_argument);      // id above max
+  EXPECT_THROW(shard_from_slurm("x", "0", "7", "8"), std::invalid_argument);
+  try {
+    shard_from_slurm("2", "0", "62", "32");
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("_MAX = 62"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Shard, RunsArePartitionedOnceEachAndBalancedByCost) {
@@ -404,12 +411,61 @@ TEST_F(ExperimentTest, ShardsInOneFolderRunEveryRunOnceAndMatchOneProcess) {
   EXPECT_EQ(missing_runs_report(collected), "");
 }
 
+TEST_F(ExperimentTest, AShardAloneTakesEveryUnclaimedRun) {
+  std::vector<RunSpec> specs;
+  for (uint64_t seed = 0; seed < 4; ++seed)
+    for (const char* s : {"a", "b", "c"}) specs.push_back({s, seed});
+  ComparisonOptions o;
+  o.out = dir_.string();
+  o.episodes = 2;
+  o.progress_seconds = 0.05;
+  o.shard = Shard{1, 3};
+  o.cost = [](const RunSpec& r) { return 1.0 + static_cast<double>(r.seed); };
+  std::atomic<int> calls{0};
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
+    ++calls;
+    auto eps = fake_episodes(2, static_cast<double>(s.seed));
+    for (const auto& m : eps) cb(m);
+    return eps;
+  };
+  const auto records = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 12) << "its own share, then the other shards' runs nobody claimed";
+  EXPECT_EQ(missing_runs_report(records), "");
+  for (const auto& s : specs) EXPECT_TRUE(fs::exists(run_csv_path(o.out, s)));
+}
+
+TEST_F(ExperimentTest, AWholeSweepLeavesNoClaimFiles) {
+  ComparisonOptions o;
+  o.out = dir_.string();
+  o.episodes = 2;
+  o.progress_seconds = 0.05;
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback&) { return fake_episodes(2, static_cast<double>(s.seed)); };
+  run_comparison({{"x", 0}, {"x", 1}}, o, run);
+  for (const auto& e : fs::recursive_directory_iterator(dir_)) EXPECT_NE(e.path().filename(), ".claim") << e.path();
+}
+
+TEST_F(ExperimentTest, ASharedFolderIsNotTakenExclusivelyByTheSameProcess) {
+  const std::string out = (dir_ / "shared").string();
+  claim_output_folder(out, "config A\n", FolderAccess::kShared);
+  EXPECT_NO_THROW(claim_output_folder(out, "config A\n", FolderAccess::kShared));
+  EXPECT_THROW(claim_output_folder(out, "config A\n", FolderAccess::kExclusive), std::invalid_argument);
+  // A shared claim removes no temporary file of a run folder: a shard may be writing it.
+  const fs::path run_folder = fs::path(out) / "x" / "seed_0";
+  fs::create_directories(run_folder);
+  std::ofstream(run_folder / "episodes.csv.tmp.AbC123") << "in flight";
+  claim_output_folder(out, "config A\n", FolderAccess::kShared);
+  EXPECT_TRUE(fs::exists(run_folder / "episodes.csv.tmp.AbC123"));
+}
+
 TEST_F(ExperimentTest, ARunClaimedElsewhereIsSkippedAndReportedMissing) {
   const std::vector<RunSpec> specs = {{"x", 0}, {"x", 1}, {"y", 0}};
   ComparisonOptions o;
   o.out = dir_.string();
   o.episodes = 2;
   o.progress_seconds = 0.05;
+  // Claims are a shard's: shard 0 of 2 with every run cheap, so it takes them all if it can.
+  o.shard = Shard{0, 2};
+  o.cost = [](const RunSpec&) { return 1.0; };
   // Another process's claim on x seed 1 (a separate open file description conflicts like one).
   const fs::path folder = fs::path(run_csv_path(o.out, specs[1])).parent_path();
   fs::create_directories(folder);
@@ -433,17 +489,75 @@ TEST_F(ExperimentTest, ARunClaimedElsewhereIsSkippedAndReportedMissing) {
   const std::string md = summary_markdown(records, {"x", "y"}, "T", "s");
   EXPECT_NE(md.find("**Missing runs**"), std::string::npos) << md;
   EXPECT_NE(md.find("| x | 1 |"), std::string::npos) << md;
-  // The claim dies with its holder: the run is then free, and a resume runs only it.
+  // The claim dies with its holder: the run is then free, and a resume runs only it; a
+  // temporary file its holder left is removed by the claimer.
+  std::ofstream(folder / "episodes.csv.tmp.XyZ789") << "left by a killed writer";
   ::close(fd);
   const auto again = run_comparison(specs, o, run);
   EXPECT_EQ(calls.load(), 3);
   EXPECT_FALSE(again[1].missing);
   EXPECT_EQ(again[1].episodes.size(), 2u);
   EXPECT_TRUE(again[0].resumed);
+  EXPECT_FALSE(fs::exists(folder / "episodes.csv.tmp.XyZ789"));
   // collect_comparison reads without running: everything is complete now.
   const auto collected = collect_comparison(specs, o);
   EXPECT_EQ(missing_runs_report(collected), "");
   EXPECT_EQ(calls.load(), 3);
+}
+
+TEST_F(ExperimentTest, EvaluationsAreWrittenResumedAndSummarized) {
+  const std::vector<RunSpec> specs = {{"x", 0}, {"x", 1}};
+  ComparisonOptions o;
+  o.out = dir_.string();
+  o.episodes = 4;
+  o.evaluations = true;
+  o.progress_seconds = 0.05;
+  std::atomic<int> calls{0};
+  RunFunction run = [&](const RunSpec& s, const EpisodeCallback&) {
+    ++calls;
+    RunResult r(fake_episodes(4, 0.0));
+    for (int64_t after : {2, 4})
+      for (int64_t i = 0; i < 2; ++i) {
+        EvaluationMetrics m;
+        m.after_episode = after;
+        m.index = i;
+        m.return_ = 100.0 * static_cast<double>(after) + static_cast<double>(s.seed) + 0.5 * static_cast<double>(i);
+        m.length = 7;
+        m.terminated = true;
+        r.evaluations.push_back(m);
+      }
+    return r;
+  };
+  const auto first = run_comparison(specs, o, run);
+  const std::string path = (fs::path(run_csv_path(o.out, specs[1])).parent_path() / "evaluations.csv").string();
+  const auto back = read_evaluations_csv(path);
+  ASSERT_EQ(back.size(), 4u);
+  EXPECT_EQ(back[3].return_, first[1].evaluations[3].return_);
+  EXPECT_EQ(back[3].after_episode, 4);
+  // A resume reads them back; a run whose evaluations.csv is gone is run again.
+  fs::remove(path);
+  const auto second = run_comparison(specs, o, run);
+  EXPECT_EQ(calls.load(), 3);
+  EXPECT_TRUE(second[0].resumed);
+  EXPECT_EQ(second[0].evaluations.size(), 4u);
+  // Last evaluation per run: seed 0 (400 + 400.5) / 2 = 400.25, seed 1 401.25: mean 400.75.
+  const std::string md = summary_markdown(second, {"x"}, "T", "s");
+  EXPECT_NE(md.find("greedy return (last evaluation)"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 400.8 ±"), std::string::npos) << md;
+  // Out-of-order or non-finite rows are refused with the line.
+  std::ofstream(path) << "after_episode,index,return,length,terminated,truncated\n2,0,1,5,1,0\n2,2,1,5,1,0\n";
+  try {
+    read_evaluations_csv(path);
+    FAIL() << "accepted an index gap";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3"), std::string::npos) << e.what();
+  }
+  std::ofstream(path) << "after_episode,index,return,length,terminated,truncated\n2,0,inf,5,1,0\n";
+  EXPECT_THROW(read_evaluations_csv(path), std::runtime_error);
+  // Without evaluations the summary keeps its old columns.
+  auto plain = first;
+  for (auto& r : plain) r.evaluations.clear();
+  EXPECT_EQ(summary_markdown(plain, {"x"}, "T", "s").find("greedy"), std::string::npos);
 }
 
 }  // namespace

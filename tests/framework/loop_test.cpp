@@ -106,5 +106,64 @@ TEST(Loop, StopsAtMaxStepsAndWhenTheCallbackSaysSo) {
   EXPECT_THROW(train(env, again, LoopOptions().episodes(0)), std::invalid_argument);
 }
 
+// Pushes right when training, left when greedy; counts both.
+class GreedyScriptedAgent final : public Agent {
+ public:
+  std::string name() const override { return "greedy-scripted"; }
+  Action act(const Eigen::VectorXf&) override { return ++acted, Action::discrete(1); }
+  void observe(const Transition&) override { ++observed; }
+  UpdateInfo update() override { return ++updates, UpdateInfo{}; }
+  bool has_greedy() const override { return true; }
+  Action act_greedy(const Eigen::VectorXf&) override { return ++greedy, Action::discrete(0); }
+  int64_t acted = 0, observed = 0, updates = 0, greedy = 0;
+};
+
+TEST(Loop, EvaluationRunsGreedyEpisodesOnItsOwnEnvAfterEveryNthEpisode) {
+  CartPole env, eval_env, env_plain;
+  GreedyScriptedAgent agent, plain;
+  const LoopOptions o = LoopOptions().episodes(5).env_seed(3).eval_every(2).eval_episodes(3).eval_env_seed(11);
+  const TrainResult r = train_and_evaluate(env, eval_env, agent, o);
+  const auto without = train(env_plain, plain, LoopOptions().episodes(5).env_seed(3));
+  ASSERT_EQ(r.episodes.size(), 5u);
+  for (size_t e = 0; e < 5; ++e) {
+    EXPECT_EQ(r.episodes[e].return_, without[e].return_);
+    EXPECT_EQ(r.episodes[e].length, without[e].length);
+  }
+  // After training episodes 2 and 4, 3 greedy episodes each; nothing observed or learned there.
+  ASSERT_EQ(r.evaluations.size(), 6u);
+  int64_t greedy_steps = 0;
+  for (size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(r.evaluations[i].after_episode, i < 3 ? 2 : 4);
+    EXPECT_EQ(r.evaluations[i].index, static_cast<int64_t>(i % 3));
+    EXPECT_EQ(r.evaluations[i].return_, static_cast<double>(r.evaluations[i].length));
+    EXPECT_TRUE(r.evaluations[i].terminated);
+    greedy_steps += r.evaluations[i].length;
+  }
+  EXPECT_EQ(agent.greedy, greedy_steps);
+  EXPECT_EQ(agent.observed, plain.observed);
+  EXPECT_EQ(agent.updates, plain.updates);
+  // The evaluation env's first reset is seeded (eval_env_seed), the training env untouched by it.
+  CartPole probe;
+  GreedyScriptedAgent again;
+  const TrainResult r2 = train_and_evaluate(env_plain, probe, again, o);
+  for (size_t i = 0; i < 6; ++i) EXPECT_EQ(r2.evaluations[i].length, r.evaluations[i].length);
+}
+
+TEST(Loop, EvaluationNeedsAGreedyPolicyAndASecondEnv) {
+  CartPole env, eval_env;
+  ScriptedAgent scripted;
+  GreedyScriptedAgent greedy;
+  const LoopOptions o = LoopOptions().episodes(2).eval_every(1);
+  EXPECT_THROW(train(env, greedy, o), std::invalid_argument);
+  EXPECT_THROW(train_and_evaluate(env, eval_env, scripted, o), std::invalid_argument);
+  EXPECT_EQ(scripted.observed, 0) << "refused before any step";
+  EXPECT_THROW(train_and_evaluate(env, env, greedy, o), std::invalid_argument);
+  EXPECT_THROW(train_and_evaluate(env, eval_env, greedy, LoopOptions().eval_every(-1)), std::invalid_argument);
+  EXPECT_THROW(train_and_evaluate(env, eval_env, greedy, LoopOptions().eval_every(1).eval_episodes(0)), std::invalid_argument);
+  EXPECT_THROW(scripted.act_greedy(Eigen::VectorXf::Zero(4)), std::logic_error);
+  // Without evaluation an agent needs no greedy policy.
+  EXPECT_EQ(train_and_evaluate(env, eval_env, scripted, LoopOptions().episodes(2)).evaluations.size(), 0u);
+}
+
 }  // namespace
 }  // namespace ar
