@@ -2,7 +2,11 @@
 
 #include <torch/torch.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <sstream>
 #include <stdexcept>
 
@@ -62,6 +66,7 @@ Adam::Adam(torch::nn::Module& module, double lr, std::string label)
     view.copy_(p.detach());
     p.set_data(view);
     p.mutable_grad() = flat_grad_.narrow(0, offset, n).view(p.sizes());
+    views_.push_back(view.data_ptr());
     offset += n;
   }
 }
@@ -74,6 +79,14 @@ void Adam::scale_gradients(double factor) {
 }
 
 void Adam::step() {
+  for (size_t i = 0; i < params_.size(); ++i) {
+    if (params_[i].data_ptr() != views_[i]) {
+      throw std::logic_error("Adam (" + label_ + "): parameter " + std::to_string(i) + " of " +
+                             std::to_string(params_.size()) + " no longer views the optimizer's flat buffer, so a "
+                             "step would not reach it (was the module loaded with torch::load after the optimizer "
+                             "was built?); expected ar::load_parameters, which copies in place, or a new optimizer");
+    }
+  }
   torch::NoGradGuard no_grad;
   const double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
   ++step_;
@@ -133,6 +146,56 @@ double optimize(Adam& optimizer, const std::function<double()>& add_gradients, d
   optimizer.scale_gradients(weight);
   optimizer.step();
   return loss;
+}
+
+void save_parameters(const torch::nn::Module& module, const std::string& path) {
+  torch::serialize::OutputArchive archive;
+  for (const auto& p : module.named_parameters()) archive.write(p.key(), p.value());
+  for (const auto& b : module.named_buffers()) archive.write(b.key(), b.value(), /*is_buffer=*/true);
+  std::string tmp = path + ".tmp.XXXXXX";
+  const int fd = ::mkstemp(tmp.data());
+  if (fd < 0) throw std::runtime_error("save_parameters: cannot create a temporary file next to '" + path + "'");
+  ::close(fd);
+  try {
+    archive.save_to(tmp);
+  } catch (const std::exception& e) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error("save_parameters: cannot write '" + path + "': " + e.what());
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error("save_parameters: cannot rename the temporary file onto '" + path + "'");
+  }
+}
+
+void load_parameters(torch::nn::Module& module, const std::string& path) {
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("load_parameters: cannot read '" + path + "': " + e.what());
+  }
+  // Everything is read and checked before anything is copied: a bad file changes nothing.
+  std::vector<std::pair<torch::Tensor, torch::Tensor>> copies;
+  const auto take = [&](const std::string& name, const torch::Tensor& into, bool is_buffer) {
+    torch::Tensor t;
+    if (!archive.try_read(name, t, is_buffer)) {
+      throw std::runtime_error("load_parameters: '" + path + "' has no tensor '" + name + "'; expected the archive of "
+                               "this module's architecture");
+    }
+    if (t.sizes() != into.sizes() || t.scalar_type() != into.scalar_type()) {
+      std::ostringstream os;
+      os << "load_parameters: '" << path << "' holds " << name << " as " << t.sizes() << " " << t.dtype() << "; expected "
+         << into.sizes() << " " << into.dtype();
+      throw std::runtime_error(os.str());
+    }
+    copies.emplace_back(into, t);
+  };
+  for (const auto& p : module.named_parameters()) take(p.key(), p.value(), false);
+  for (const auto& b : module.named_buffers()) take(b.key(), b.value(), true);
+  torch::NoGradGuard no_grad;
+  // copy_ writes through the flat buffer and bumps the version counters (Mlp's weight caches).
+  for (auto& [into, from] : copies) into.copy_(from);
 }
 
 namespace {

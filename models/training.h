@@ -49,7 +49,10 @@ class Adam {
 
   /// Zeroes every gradient (in place; they stay views of the flat buffer).
   void zero_grad();
-  /// One Adam step from the current gradients.
+  /// One Adam step from the current gradients. Throws std::logic_error when a parameter no
+  /// longer views the flat buffer (its storage was replaced, e.g. by torch::load into the
+  /// module after this optimizer was built: the step would change nothing the module uses).
+  /// Load with load_parameters instead, which copies in place.
   void step();
   /// Multiplies every gradient by `factor` (a loss weight applied after the backward pass).
   void scale_gradients(double factor);
@@ -65,6 +68,7 @@ class Adam {
   std::string label_;
   int64_t step_ = 0;
   std::vector<torch::Tensor> params_;
+  std::vector<const void*> views_;  // where each parameter's data must stay: inside flat_param_
   torch::Tensor flat_param_, flat_grad_, exp_avg_, exp_avg_sq_;
 };
 
@@ -87,6 +91,16 @@ double optimize(Adam& optimizer, const std::function<double()>& add_gradients);
 /// The same with the loss weighted by `weight` (> 0, finite): the gradients are scaled by it
 /// before the step, as if the loss had been multiplied by it. Returns the unweighted loss.
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients, double weight);
+
+/// Writes every parameter and buffer of `module` (torch's archive format, keyed by name) to
+/// `path` atomically (a temporary file renamed over it). Throws std::runtime_error naming the
+/// path on an I/O error.
+void save_parameters(const torch::nn::Module& module, const std::string& path);
+/// Reads what save_parameters wrote into `module`, copying into the existing tensors, so an
+/// Adam built on the module stays connected (torch::load would replace the storage; see
+/// Adam::step). Throws std::runtime_error naming the path and the first name whose shape
+/// differs or is missing; on error the module is unchanged.
+void load_parameters(torch::nn::Module& module, const std::string& path);
 
 /// target <- source for every parameter and buffer (same architecture, else std::invalid_argument).
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);

@@ -5,6 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+
 #include <cmath>
 #include <limits>
 #include <torch/torch.h>
@@ -160,6 +164,55 @@ TEST(Optimize, AWeightedStepEqualsTheStepOnTheScaledLoss) {
         << bad;
   }
   EXPECT_EQ(opt->steps(), 0);
+}
+
+TEST(Adam, TorchLoadAfterTheOptimizerIsCaughtAndLoadParametersStaysConnected) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("ar_training_test_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  at::Generator ga = make_generator(1), gb = make_generator(2), gx = make_generator(3);
+  Mlp saved(MlpOptions(3, 2).hidden(8), ga);
+  const std::string path = (dir / "net.pt").string();
+  save_parameters(*saved, path);
+  const torch::Tensor x = torch::randn({16, 3}, gx), y = torch::randn({16, 2}, gx);
+  {
+    // The pitfall: torch::load replaces the parameters' storage, so Adam's flat buffer no longer
+    // backs the module and a step would leave it unchanged without a word.
+    Mlp net(MlpOptions(3, 2).hidden(8), gb);
+    auto opt = make_adam(*net, 1e-2, "V");
+    torch::save(saved, (dir / "torch.pt").string());
+    torch::load(net, (dir / "torch.pt").string());
+    try {
+      optimize(*opt, torch::mse_loss(net->forward(x), y));
+      FAIL() << "a disconnected optimizer stepped";
+    } catch (const std::logic_error& e) {
+      EXPECT_NE(std::string(e.what()).find("load_parameters"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("Adam (V)"), std::string::npos) << e.what();
+    }
+  }
+  // load_parameters copies in place: the net equals the saved one, and steps still move it.
+  Mlp net(MlpOptions(3, 2).hidden(8), gb);
+  auto opt = make_adam(*net, 1e-2);
+  load_parameters(*net, path);
+  EXPECT_TRUE(torch::equal(net->forward(x), saved->forward(x))) << "the loaded net computes what the saved one does";
+  const torch::Tensor before = opt->flat_parameters().clone();
+  const torch::Tensor w0 = net->weight(0).clone();
+  optimize(*opt, torch::mse_loss(net->forward(x), y));
+  EXPECT_FALSE(torch::equal(net->weight(0), w0)) << "the step reached the module";
+  EXPECT_FALSE(torch::equal(opt->flat_parameters(), before));
+  // A file of another architecture is refused by name, and nothing is copied.
+  Mlp wide(MlpOptions(3, 2).hidden(9), ga);
+  const torch::Tensor kept = wide->weight(0).clone();
+  try {
+    load_parameters(*wide, path);
+    FAIL() << "loaded a file of another architecture";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("expected"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(torch::equal(wide->weight(0), kept));
+  EXPECT_THROW(load_parameters(*net, (dir / "absent.pt").string()), std::runtime_error);
+  for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos);
+  fs::remove_all(dir);
 }
 
 }  // namespace
