@@ -66,7 +66,11 @@ def main():
         victim.send_signal(signal.SIGKILL)
         victim.wait()
         victim_log.close()
-        done = sum("episodes.csv" in fs for _, _, fs in os.walk(sharded))
+        # The victim's finished runs are its CSVs on disk (the kill may fall between a CSV's
+        # rename and its "done" log line).
+        victim_done = {f"{os.path.basename(os.path.dirname(d))} seed {os.path.basename(d)[5:]}"
+                       for d, _, fs in os.walk(sharded) if "episodes.csv" in fs}
+        done = len(victim_done)
         check(1 <= done < 12, f"the killed shard left a partial sweep ({done} of 12 runs)")
         # What a writer killed between write and rename leaves, in a run nobody has finished.
         unfinished = next(os.path.join(sharded, s, f"seed_{n}") for n in range(3)
@@ -85,12 +89,14 @@ def main():
         for i, p in enumerate(procs):
             check(p.returncode == 0, f"shard {i}/3: exit 0 (got {p.returncode}: {outs[i][-300:]!r})")
         check("shard 2/3" in outs[2], "the Slurm variables select shard 2/3")
-        # Each run done by exactly one process, the killed one included.
-        logs = [open(os.path.join(tmp, "victim.log")).read()] + outs
-        done_lines = [line.split("done: ")[1].split(" (")[0] for log_ in logs for line in log_.splitlines()
+        # Each run done by exactly one process: the three shards ran exactly what the killed one
+        # had not finished, none twice.
+        done_lines = [line.split("done: ")[1].split(" (")[0] for log_ in outs for line in log_.splitlines()
                       if "] done: " in line]
-        check(len(done_lines) == 12 and len(set(done_lines)) == 12,
-              f"every run done once across the shards ({len(done_lines)} done lines, {len(set(done_lines))} distinct)")
+        check(len(done_lines) == len(set(done_lines)) and len(done_lines) + done == 12
+              and not set(done_lines) & victim_done,
+              f"every run done once ({done} by the killed shard, {len(done_lines)} done lines of the others, "
+              f"{len(set(done_lines))} distinct, overlap {sorted(set(done_lines) & victim_done)})")
         check(not os.path.exists(planted), "a killed writer's temporary file is removed by the run's claimer")
         keys = [line.split("=")[0] for line in open(os.path.join(sharded, "config.toml"))]
         check("shard" not in keys and "aggregate-only" not in keys, f"a shard's config.toml names no shard ({keys})")
