@@ -25,4 +25,5 @@
 #include "framework/seeding.h"
 #include "models/mlp.h"
 #include "models/models.h"
+#include "models/state.h"
 #include "models/training.h"

@@ -1,5 +1,7 @@
 #include "agents/ddpg.h"
 
+#include "models/state.h"
+
 #include "agents/agent_util.h"
 #include "models/training.h"
 
@@ -206,6 +208,24 @@ UpdateInfo DdpgAgent::update() {
                      TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
                                   train_step_on(t.states, t.actions, y);
                                 }});
+}
+
+void DdpgAgent::serialize(StateArchive& archive) {
+  archive.expect("agent", name());
+  archive.expect("critics", std::to_string(critics_.size()));
+  archive.object("rngs", rngs_);
+  archive.object("model", *model_);
+  archive.module("actor", *actor_);
+  archive.module("actor_target", *actor_target_);
+  archive.object("opt_actor", *opt_actor_);
+  for (size_t j = 0; j < critics_.size(); ++j) {
+    archive.module("critic" + std::to_string(j), *critics_[j]);
+    archive.module("critic_target" + std::to_string(j), *critic_targets_[j]);
+    archive.object("opt_critic" + std::to_string(j), *opt_critics_[j]);
+  }
+  archive.object("replay", replay_);
+  archive.object("rollout", *rollout_);
+  archive.value("env_steps", env_steps_);
 }
 
 }  // namespace ar

@@ -74,6 +74,8 @@ class DdpgAgent final : public Agent {
   Action act_greedy(const Eigen::VectorXf& observation) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
+  bool can_checkpoint() const override { return true; }
+  void serialize(StateArchive& archive) override;
 
   /// The actor's action without noise: states [B, D] -> actions [B, A] inside the bounds.
   torch::Tensor policy(const torch::Tensor& states) const;

@@ -1,5 +1,7 @@
 #include "agents/dynaq.h"
 
+#include "models/state.h"
+
 #include "agents/agent_util.h"
 #include "models/training.h"
 
@@ -172,6 +174,22 @@ UpdateInfo DynaQAgent::update() {
                      TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
                                   train_q_on(t.states, t.actions, y);
                                 }});
+}
+
+void DynaQAgent::serialize(StateArchive& archive) {
+  archive.expect("agent", name());
+  archive.expect("members", std::to_string(qs_.size()));
+  archive.object("rngs", rngs_);
+  archive.object("model", *model_);
+  for (size_t j = 0; j < qs_.size(); ++j) {
+    archive.module("q" + std::to_string(j), *qs_[j]);
+    archive.module("q_target" + std::to_string(j), *q_targets_[j]);
+    archive.object("opt" + std::to_string(j), *opts_[j]);
+  }
+  archive.object("replay", replay_);
+  archive.object("rollout", *rollout_);
+  archive.value("epsilon", epsilon_);
+  archive.value("env_steps", env_steps_);
 }
 
 }  // namespace ar

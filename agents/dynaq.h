@@ -74,6 +74,8 @@ class DynaQAgent final : public Agent {
   Action act_greedy(const Eigen::VectorXf& observation) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
+  bool can_checkpoint() const override { return true; }
+  void serialize(StateArchive& archive) override;
 
   /// Q(s, .) of the online network without dropout (the members' mean for an ensemble):
   /// states [B, D] -> [B, n_actions].

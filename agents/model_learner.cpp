@@ -1,5 +1,7 @@
 #include "agents/model_learner.h"
 
+#include "models/state.h"
+
 #include "models/training.h"
 
 #include <torch/torch.h>
@@ -111,6 +113,23 @@ RolloutModels ModelLearner::rollout_callbacks() const {
                                     /*discrete_actions=*/0);
   m.encode_action = encode_;
   return m;
+}
+
+void ModelLearner::serialize(StateArchive& archive) {
+  archive.object("f", *f_);
+  archive.module("r", *r_);
+  archive.object("opt_r", *opt_r_);
+  archive.value("last_refit", last_refit_);
+  archive.expect("termination", termination_);
+  if (termination_ == "learned") {
+    archive.module("term", *term_);
+    archive.object("opt_term", *opt_term_);
+    archive.value("seen_terminal", seen_terminal_);
+    archive.value("seen_total", seen_total_);
+    archive.value("positive_weight", positive_weight_);
+    archive.tensor("term_sum", term_sum_);
+    archive.tensor("term_sum_sq", term_sum_sq_);
+  }
 }
 
 }  // namespace ar

@@ -82,6 +82,9 @@ class ModelLearner {
   const ParticleDynamics& dynamics() const { return *f_; }
   const RewardModel& reward() const { return r_; }
   torch::Tensor encode(const torch::Tensor& actions) const { return encode_(actions); }
+  /// Checkpoint state: f behind its source, r, their optimizers, the last refit step and the
+  /// learned termination classifier with its statistics.
+  void serialize(StateArchive& archive);
 
  private:
   ModelLearnerConfig config_;

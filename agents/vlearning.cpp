@@ -1,5 +1,7 @@
 #include "agents/vlearning.h"
 
+#include "models/state.h"
+
 #include "agents/agent_util.h"
 #include "models/training.h"
 
@@ -140,6 +142,17 @@ UpdateInfo VLearningAgent::update() {
                      TargetHook{config_.gamma, [this](const TransitionBatch& t, const torch::Tensor& y) {
                                   train_value_on(t.states, y, 1.0);
                                 }});
+}
+
+void VLearningAgent::serialize(StateArchive& archive) {
+  archive.expect("agent", name());
+  archive.object("rngs", rngs_);
+  archive.object("model", *model_);
+  archive.object("value", *value_);
+  archive.object("replay", replay_);
+  archive.object("rollout", *rollout_);
+  archive.value("epsilon", epsilon_);
+  archive.value("env_steps", env_steps_);
 }
 
 }  // namespace ar

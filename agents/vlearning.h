@@ -100,6 +100,8 @@ class VLearningAgent final : public Agent {
   Action act_greedy(const Eigen::VectorXf& observation) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
+  bool can_checkpoint() const override { return true; }
+  void serialize(StateArchive& archive) override;
 
   /// Q(s, a) for all actions: states [B, D] -> [B, n_actions]. No grad. MC samples of f and V
   /// from `gen` (the overload without: the dropout stream).

@@ -44,6 +44,20 @@ double uniform(EnvRng& rng, double low, double high) {
   return low + (high - low) * u;
 }
 
+std::string Env::engine_state() const {
+  std::ostringstream os;
+  os << rng_;
+  return os.str();
+}
+
+void Env::set_engine_state(const std::string& state) {
+  std::istringstream is(state);
+  EnvRng rng;
+  is >> rng;
+  if (is.fail()) throw std::invalid_argument(id() + ": set_engine_state got text that is not an engine state");
+  rng_ = rng;
+}
+
 Eigen::VectorXf Env::reset(std::optional<uint64_t> seed) {
   if (seed) rng_.seed(*seed);
   Eigen::VectorXf obs = do_reset();

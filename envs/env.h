@@ -118,6 +118,11 @@ class Env {
   int64_t elapsed_steps() const { return elapsed_; }
   /// True between the end of an episode and the next reset.
   bool episode_over() const { return over_; }
+  /// The env's random engine as text (for checkpoints taken between episodes).
+  std::string engine_state() const;
+  /// Restores what engine_state() returned, so the next reset() draws what it would have.
+  /// Throws std::invalid_argument when the text is not such a state.
+  void set_engine_state(const std::string& state);
 
  protected:
   /// Draws a start state from `rng_` and returns the observation.

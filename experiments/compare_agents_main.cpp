@@ -35,7 +35,7 @@ int compare_agents_main(int argc, char** argv) {
   bool no_plots = false;
   SwitchFlags sw;
   SweepFlags sweep;
-  EvalFlags eval;
+  LoopFlags loop_flags;
   sw.terminal_aware_q = "";  // the agent's own unless given (V-learning's only)
   std::string agents_help = "agent label name[:key=value]...; registered:\n" + agent_registry().describe();
   app.add_option("--agent", agent_label, agents_help)->capture_default_str();
@@ -60,7 +60,7 @@ int compare_agents_main(int argc, char** argv) {
       ->check(CLI::Range(int64_t{1}, int64_t{4096}));
   app.add_option("--out", out, "output folder (default: runs/compare_<agent>_<env>)");
   sweep.add(app);
-  eval.add(app);
+  loop_flags.add(app);
   app.add_option("--plot-script", plot_script, "gnuplot script for the curves")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG curves");
   app.add_option("--log-level", log_level, "spdlog level")->capture_default_str();
@@ -123,7 +123,7 @@ int compare_agents_main(int argc, char** argv) {
     // Every agent, strategy and value is checked before anything is written: build each once.
     for (const std::string& s : strategies) {
       std::unique_ptr<Env> e = make_env(env);
-      eval.check(*make_agent(s, *e, RunRngs(0)));
+      loop_flags.check(*make_agent(s, *e, RunRngs(0)));
     }
 
     std::ostringstream config;
@@ -133,7 +133,7 @@ int compare_agents_main(int argc, char** argv) {
     if (model_hidden != default_hidden) config << "model_hidden " << model_hidden << "\n";
     if (uncertainty_label != "dropout") config << "uncertainty " << uncertainty_label << "\n";
     if (value_label != "dropout") config << "value_uncertainty " << value_label << "\n";
-    config << sw.config_lines(/*skip_vlearning=*/false) << eval.config_lines();
+    config << sw.config_lines(/*skip_vlearning=*/false) << loop_flags.config_lines();
     const std::string scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) +
                               " episodes per strategy, " + env + ", K = " + std::to_string(particles) +
                               ", uncertainty " + uncertainty_label + ", value uncertainty " + value_label +
@@ -145,20 +145,20 @@ int compare_agents_main(int argc, char** argv) {
     options.comparison.out = out;
     options.comparison.jobs = jobs;
     options.comparison.episodes = episodes;
-    options.comparison.evaluations = eval.every > 0;
+    options.comparison.evaluations = loop_flags.every > 0;
     options.comparison.shard = shard;
     options.comparison.cost = [&](const RunSpec& spec) { return estimated_run_cost(rollout_for(spec.strategy)); };
     options.aggregate_only = sweep.aggregate_only;
     options.config_text = config.str();
     options.config_toml = resolved_config(app, joined(sw.config_omissions(), SweepFlags::omissions()));
     options.title = agent + " on " + env;
-    options.scale = scale + eval.scale_note();
+    options.scale = scale + loop_flags.scale_note();
     if (!no_plots) options.plot_script = plot_script;
     const auto run = [&](const RunSpec& spec, const EpisodeCallback& on_episode) {
       std::unique_ptr<Env> e = make_env(env);
       const RunRngs rngs(spec.seed);
       std::unique_ptr<Agent> a = make_agent(spec.strategy, *e, rngs);
-      return eval.run(*e, [&] { return make_env(env); }, *a, eval.loop(episodes, rngs), on_episode);
+      return loop_flags.run(*e, [&] { return make_env(env); }, *a, loop_flags.options(episodes, rngs, ar::run_checkpoint_path(out, spec)), on_episode);
     };
     return run_sweep(strategies, first_seed, seeds, options, run);
   } catch (const std::exception& e) {

@@ -38,7 +38,7 @@ int main(int argc, char** argv) {
   ar::RolloutFlags rf(c.rollout);
   ar::SwitchFlags sw;
   ar::SweepFlags sweep;
-  ar::EvalFlags eval;
+  ar::LoopFlags loop_flags;
 
   app.add_option("--strategies", strategies_text, ar::strategies_help())->capture_default_str();
   app.add_option("--seeds", seeds, "seeds per strategy (paper: 20)")->capture_default_str()
@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(int64_t{1}, int64_t{256}));
   app.add_option("--out", out, "output folder")->capture_default_str();
   sweep.add(app);
-  eval.add(app);
+  loop_flags.add(app);
   ar::add_vlearning_flags(app, c, rf, sw, "env steps between refits of f's normalizers (0: never, f sees raw inputs)");
   app.add_option("--plot-script", plot_script, "gnuplot script for the figures")->capture_default_str();
   app.add_flag("--no-plots", no_plots, "skip the PNG figures");
@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
     // configurations too large for memory fail here, before the folder is touched.
     for (const std::string& s : strategies) {
       std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
-      eval.check(ar::VLearningAgent(config_for(s), env->observation_space(), env->action_space(),
+      loop_flags.check(ar::VLearningAgent(config_for(s), env->observation_space(), env->action_space(),
                                     ar::termination_fn(canonical_env), ar::RunRngs(0)));
     }
     const ar::Shard shard = sweep.resolve();
@@ -108,28 +108,28 @@ int main(int argc, char** argv) {
       config << "value_uncertainty " << ar::canonical_value_uncertainty(c.value_uncertainty) << "\n";
     }
     if (rf.normalize_decay != ar::RolloutOptions().normalize_decay_) config << "normalize_decay " << rf.normalize_decay << "\n";
-    config << sw.config_lines(/*skip_vlearning=*/true) << eval.config_lines();
+    config << sw.config_lines(/*skip_vlearning=*/true) << loop_flags.config_lines();
     spdlog::info("strategies: {}; {} jobs; output {}{}", strategies_text, jobs, out,
                  shard.whole() ? "" : "; shard " + shard.label());
     ar::SweepOptions options;
     options.comparison.out = out;
     options.comparison.jobs = jobs;
     options.comparison.episodes = episodes;
-    options.comparison.evaluations = eval.every > 0;
+    options.comparison.evaluations = loop_flags.every > 0;
     options.comparison.shard = shard;
     options.comparison.cost = [&](const ar::RunSpec& spec) { return ar::estimated_run_cost(config_for(spec.strategy).rollout); };
     options.aggregate_only = sweep.aggregate_only;
     options.config_text = config.str();
     options.config_toml = ar::resolved_config(app, ar::joined(sw.config_omissions(), ar::SweepFlags::omissions()));
     options.title = "V-learning on " + canonical_env;
-    options.scale = scale + eval.scale_note();
+    options.scale = scale + loop_flags.scale_note();
     if (!no_plots) options.plot_script = plot_script;
     const auto run = [&](const ar::RunSpec& spec, const ar::EpisodeCallback& on_episode) {
       std::unique_ptr<ar::Env> env = ar::make_env(canonical_env);
       const ar::RunRngs rngs(spec.seed);
       ar::VLearningAgent agent(config_for(spec.strategy), env->observation_space(), env->action_space(),
                                ar::termination_fn(canonical_env), rngs);
-      return eval.run(*env, [&] { return ar::make_env(canonical_env); }, agent, eval.loop(episodes, rngs), on_episode);
+      return loop_flags.run(*env, [&] { return ar::make_env(canonical_env); }, agent, loop_flags.options(episodes, rngs, ar::run_checkpoint_path(out, spec)), on_episode);
     };
     return ar::run_sweep(strategies, first_seed, seeds, options, run);
   } catch (const std::exception& e) {

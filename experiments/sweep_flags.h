@@ -45,9 +45,11 @@ struct SweepFlags {
   static std::vector<std::string> omissions() { return {"shard", "aggregate-only"}; }
 };
 
-/// --eval-every N and --eval-episodes M: greedy evaluation episodes (train_and_evaluate).
-struct EvalFlags {
+/// The loop options of every run: --eval-every N and --eval-episodes M (greedy evaluation
+/// episodes, train_and_evaluate) and --checkpoint-every C (checkpoints in the run folder).
+struct LoopFlags {
   int64_t every = 0, episodes = LoopOptions{}.eval_episodes_;
+  int64_t checkpoint_every = 0;
 
   void add(CLI::App& app) {
     app.add_option("--eval-every", every,
@@ -58,15 +60,24 @@ struct EvalFlags {
     app.add_option("--eval-episodes", episodes, "greedy episodes per evaluation")
         ->capture_default_str()
         ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+    app.add_option("--checkpoint-every", checkpoint_every,
+                   "write the whole state of each run to <run folder>/checkpoint.pt after every N-th episode; a "
+                   "killed run resumes from its checkpoint with the uninterrupted run's result (removed once the "
+                   "run is complete); 0: none (a checkpoint on disk is still resumed from)")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{10000000}));
   }
-  /// The loop options of a run with seed generators `rngs` and `episodes` training episodes.
-  LoopOptions loop(int64_t training_episodes, const RunRngs& rngs) const {
+  /// The loop options of a run with seed generators `rngs` and `episodes` training episodes,
+  /// checkpointing to (and resuming from) `checkpoint_path` (run_checkpoint_path).
+  LoopOptions options(int64_t training_episodes, const RunRngs& rngs, const std::string& checkpoint_path) const {
     return LoopOptions()
         .episodes(training_episodes)
         .env_seed(rngs.env_seed)
         .eval_every(every)
         .eval_episodes(episodes)
-        .eval_env_seed(rngs.eval_env_seed);
+        .eval_env_seed(rngs.eval_env_seed)
+        .checkpoint_every(checkpoint_every)
+        .checkpoint_path(checkpoint_path);
   }
   /// For the summary's scale line: what evaluation ran (empty when none).
   std::string scale_note() const {
@@ -77,8 +88,13 @@ struct EvalFlags {
   std::string config_lines() const {
     return every > 0 ? "eval_every " + std::to_string(every) + "\neval_episodes " + std::to_string(episodes) + "\n" : "";
   }
-  /// Throws std::invalid_argument when evaluating with an agent that has no greedy policy.
+  /// Throws std::invalid_argument when evaluating with an agent that has no greedy policy, or
+  /// checkpointing with one that cannot checkpoint.
   void check(const Agent& agent) const {
+    if (checkpoint_every > 0 && !agent.can_checkpoint()) {
+      throw std::invalid_argument("--checkpoint-every " + std::to_string(checkpoint_every) + " needs an agent that checkpoints, which '" +
+                                  agent.name() + "' does not (Agent::serialize); expected --checkpoint-every 0");
+    }
     if (every > 0 && !agent.has_greedy()) {
       throw std::invalid_argument("--eval-every " + std::to_string(every) + " needs a greedy policy, which agent '" +
                                   agent.name() + "' does not have (Agent::act_greedy); expected --eval-every 0");

@@ -14,6 +14,8 @@
 
 namespace ar {
 
+class StateArchive;
+
 /// One real environment transition, as the loop hands it to the agent.
 struct Transition {
   Eigen::VectorXf observation;       ///< s [obs_dim]
@@ -61,6 +63,16 @@ class Agent {
   virtual Action act_greedy(const Eigen::VectorXf& observation) {
     (void)observation;
     throw std::logic_error("agent '" + name() + "' has no greedy policy (Agent::act_greedy); expected evaluation off");
+  }
+  /// Whether serialize is implemented (checkpoints need it).
+  virtual bool can_checkpoint() const { return false; }
+  /// Checkpoint state (models/state.h): everything the agent needs to continue exactly as if it
+  /// had not been interrupted: networks, optimizer moments, replay, normalizers, rule state,
+  /// generators, counters. The loop calls it between episodes only. Default: throws
+  /// std::logic_error naming the agent.
+  virtual void serialize(StateArchive& archive) {
+    (void)archive;
+    throw std::logic_error("agent '" + name() + "' cannot checkpoint (Agent::serialize); expected --checkpoint-every 0");
   }
 };
 

@@ -203,6 +203,10 @@ std::string run_failure_path(const std::string& out, const RunSpec& spec) {
   return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "FAILED").string();
 }
 
+std::string run_checkpoint_path(const std::string& out, const RunSpec& spec) {
+  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "checkpoint.pt").string();
+}
+
 std::string run_csv_path(const std::string& out, const RunSpec& spec) {
   return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "episodes.csv").string();
 }
@@ -393,7 +397,8 @@ namespace {
 // "<file>.tmp.XXXXXX" (mkstemp's six characters).
 bool is_comparison_temporary(const std::string& name) {
   static const char* files[] = {"config.txt",     "aggregate.csv", "summary.md", "episodes.csv",
-                                "episodes.jsonl", "FAILED",        "config.toml", "evaluations.csv"};
+                                "episodes.jsonl", "FAILED",        "config.toml", "evaluations.csv",
+                                "checkpoint.pt"};
   for (const char* f : files) {
     const std::string prefix = std::string(f) + ".tmp.";
     if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0) return true;
@@ -831,6 +836,9 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
         }
         write_file_atomic((folder / "episodes.jsonl").string(), episodes_jsonl(rec.spec, rec.episodes));
         write_file_atomic(run_csv_path(options.out, rec.spec), episodes_csv(rec.episodes));
+        // The run is complete on disk: its checkpoint (if it took any) has served.
+        std::error_code ec;
+        std::filesystem::remove(run_checkpoint_path(options.out, rec.spec), ec);
         ++runs_done;
         spdlog::info("done: {} seed {} ({} episodes)", rec.spec.strategy, rec.spec.seed, rec.episodes.size());
       } catch (const DivergenceError& e) {
@@ -839,6 +847,8 @@ std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const C
         rec.failure = e.what();
         try {
           write_file_atomic(run_failure_path(options.out, rec.spec), rec.failure + "\n");
+          std::error_code ec;
+          std::filesystem::remove(run_checkpoint_path(options.out, rec.spec), ec);
         } catch (...) {
           std::lock_guard<std::mutex> lock(mu);
           if (!error) error = std::current_exception();

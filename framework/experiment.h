@@ -96,6 +96,11 @@ void validate_episodes(const std::vector<EpisodeMetrics>& episodes, const std::s
 /// `<out>/<strategy>/seed_<seed>/FAILED`: the marker of a diverged run.
 std::string run_failure_path(const std::string& out, const RunSpec& spec);
 
+/// `<out>/<strategy>/seed_<seed>/checkpoint.pt`: where a run's checkpoints go
+/// (LoopOptions::checkpoint_path_); run_comparison removes it once the run's CSV (or FAILED
+/// marker) is written.
+std::string run_checkpoint_path(const std::string& out, const RunSpec& spec);
+
 /// `<out>/<strategy>/seed_<seed>/episodes.csv`.
 std::string run_csv_path(const std::string& out, const RunSpec& spec);
 

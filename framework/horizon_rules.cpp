@@ -2,6 +2,7 @@
 
 #include "framework/replay.h"
 #include "framework/seeding.h"
+#include "models/state.h"
 
 #include <torch/torch.h>
 
@@ -119,6 +120,8 @@ int64_t MbpoSchedule::horizon_at(int64_t x, int64_t x0, int64_t x1, int64_t h0, 
 
 void MbpoSchedule::on_env_step(int64_t env_step) { h_ = horizon_at(env_step, x0_, x1_, h0_, h1_); }
 
+void MbpoSchedule::serialize(StateArchive& archive) { archive.value("h", h_); }
+
 torch::Tensor MbpoSchedule::should_stop(const RolloutStepStats& stats, const VarianceNormalizer&, at::Generator&) {
   // The rollout runs max_horizon() = H(x) steps; no row stops earlier.
   return no_stop(stats);
@@ -226,6 +229,19 @@ torch::Tensor UncertaintyBudget::should_stop(const RolloutStepStats& stats, cons
 
 RunningNormalization::RunningNormalization(double decay) : decay_(decay) {
   if (!(decay > 0 && decay < 1)) fail("RunningNormalization", "decay", decay, "a value in (0, 1)");
+}
+
+void MacuraRule::serialize(StateArchive& archive) {
+  archive.value("kappa", kappa_);
+  archive.value("rollouts", rollouts_);
+}
+
+void RunningNormalization::serialize(StateArchive& archive) {
+  archive.value("seen", seen_);
+  archive.replace("state_mean", state_mean_);
+  archive.replace("state_var", state_var_);
+  archive.value("value_mean", value_mean_);
+  archive.value("value_var", value_var_);
 }
 
 torch::Tensor RunningNormalization::model(const torch::Tensor& var) const {

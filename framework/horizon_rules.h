@@ -119,6 +119,7 @@ class MbpoSchedule final : public HorizonRule {
   void on_env_step(int64_t env_step) override;
   torch::Tensor should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm, at::Generator& gen) override;
   static int64_t horizon_at(int64_t x, int64_t x0, int64_t x1, int64_t h0, int64_t h1);
+  void serialize(StateArchive& archive) override;
 
  private:
   int64_t x0_, x1_, h0_, h1_, h_;
@@ -136,6 +137,7 @@ class MacuraRule final : public HorizonRule {
   torch::Tensor should_stop(const RolloutStepStats& stats, const VarianceNormalizer& norm, at::Generator& gen) override;
   double kappa() const { return kappa_; }
   int64_t rollouts() const { return rollouts_; }
+  void serialize(StateArchive& archive) override;
 
  private:
   double xi_, zeta_;
@@ -224,6 +226,7 @@ class RunningNormalization final : public VarianceNormalizer {
                    int64_t particles, at::Generator& gen) override;
   const torch::Tensor& state_variance() const { return state_var_; }
   double value_variance() const { return value_var_; }
+  void serialize(StateArchive& archive) override;
 
  private:
   double decay_;

@@ -1,8 +1,12 @@
 #include "framework/loop.h"
 
+#include "models/state.h"
 #include "models/training.h"
 
+#include <torch/types.h>
+
 #include <chrono>
+#include <filesystem>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -30,6 +34,12 @@ void LoopOptions::validate() const {
   if (eval_every_ < 0) throw std::invalid_argument("LoopOptions: eval_every = " + std::to_string(eval_every_) + " is invalid; expected >= 0 (0: no evaluation)");
   if (eval_episodes_ < 1 || eval_episodes_ > 100000) {
     throw std::invalid_argument("LoopOptions: eval_episodes = " + std::to_string(eval_episodes_) + " is invalid; expected a value in [1, 100000]");
+  }
+  if (checkpoint_every_ < 0) {
+    throw std::invalid_argument("LoopOptions: checkpoint_every = " + std::to_string(checkpoint_every_) + " is invalid; expected >= 0 (0: no checkpoints)");
+  }
+  if (checkpoint_every_ > 0 && checkpoint_path_.empty()) {
+    throw std::invalid_argument("LoopOptions: checkpoint_every = " + std::to_string(checkpoint_every_) + " needs a checkpoint_path; expected one, or checkpoint_every 0");
   }
 }
 
@@ -64,7 +74,137 @@ void evaluate(Env& env, Agent& agent, const LoopOptions& options, int64_t after_
 
 TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options, const EpisodeCallback& on_episode);
 
+// Where a run stands between two episodes: what a checkpoint holds besides the agent and envs.
+struct LoopState {
+  int64_t next_episode = 0, total_steps = 0;
+  TrainResult result;
+};
+
+constexpr int64_t kEpisodeColumns = 10, kEvaluationColumns = 6;
+
+// Metrics as float64 rows (exact: counts stay below 2^53).
+torch::Tensor pack(const std::vector<EpisodeMetrics>& episodes) {
+  auto t = torch::empty({static_cast<int64_t>(episodes.size()), kEpisodeColumns}, torch::kFloat64);
+  double* p = t.data_ptr<double>();
+  for (const EpisodeMetrics& m : episodes) {
+    const double row[kEpisodeColumns] = {static_cast<double>(m.episode), m.return_, static_cast<double>(m.length),
+                                         m.mean_horizon, m.mean_model_error, m.mean_value_error, m.wall_seconds,
+                                         m.steps_per_second, m.terminated ? 1.0 : 0.0, m.truncated ? 1.0 : 0.0};
+    p = std::copy(row, row + kEpisodeColumns, p);
+  }
+  return t;
+}
+
+torch::Tensor pack(const std::vector<EvaluationMetrics>& evaluations) {
+  auto t = torch::empty({static_cast<int64_t>(evaluations.size()), kEvaluationColumns}, torch::kFloat64);
+  double* p = t.data_ptr<double>();
+  for (const EvaluationMetrics& m : evaluations) {
+    const double row[kEvaluationColumns] = {static_cast<double>(m.after_episode), static_cast<double>(m.index), m.return_,
+                                            static_cast<double>(m.length), m.terminated ? 1.0 : 0.0, m.truncated ? 1.0 : 0.0};
+    p = std::copy(row, row + kEvaluationColumns, p);
+  }
+  return t;
+}
+
+void unpack(const torch::Tensor& t, std::vector<EpisodeMetrics>& out) {
+  out.clear();
+  const double* p = t.data_ptr<double>();
+  for (int64_t i = 0; i < t.size(0); ++i, p += kEpisodeColumns) {
+    EpisodeMetrics m;
+    m.episode = static_cast<int64_t>(p[0]);
+    m.return_ = p[1];
+    m.length = static_cast<int64_t>(p[2]);
+    m.mean_horizon = p[3], m.mean_model_error = p[4], m.mean_value_error = p[5];
+    m.wall_seconds = p[6], m.steps_per_second = p[7];
+    m.terminated = p[8] != 0.0, m.truncated = p[9] != 0.0;
+    out.push_back(m);
+  }
+}
+
+void unpack(const torch::Tensor& t, std::vector<EvaluationMetrics>& out) {
+  out.clear();
+  const double* p = t.data_ptr<double>();
+  for (int64_t i = 0; i < t.size(0); ++i, p += kEvaluationColumns) {
+    EvaluationMetrics m;
+    m.after_episode = static_cast<int64_t>(p[0]);
+    m.index = static_cast<int64_t>(p[1]);
+    m.return_ = p[2];
+    m.length = static_cast<int64_t>(p[3]);
+    m.terminated = p[4] != 0.0, m.truncated = p[5] != 0.0;
+    out.push_back(m);
+  }
+}
+
+// A metrics table: saving stores `rows`; verifying checks the width; loading unpacks it.
+template <typename Metrics>
+void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>& rows, int64_t columns) {
+  torch::Tensor t = archive.saving() ? pack(rows) : torch::Tensor();
+  archive.replace(key, t);
+  if (archive.loading()) {
+    if (!t.defined() || t.dim() != 2 || t.size(1) != columns || t.scalar_type() != torch::kFloat64) {
+      throw std::runtime_error("checkpoint: " + key + " is not a table of " + std::to_string(columns) + " float64 columns");
+    }
+    unpack(t, rows);
+  }
+}
+
+// The one description of a run's checkpoint, for saving, verifying and loading alike.
+void visit_checkpoint(StateArchive& archive, LoopState& state, Env& env, Env* eval_env, Agent& agent,
+                      const LoopOptions& options) {
+  archive.expect("format", "adaptive-rollout run checkpoint 1");
+  archive.expect("env", env.id());
+  archive.expect("env_seed", std::to_string(options.env_seed_));
+  archive.expect("evaluation", eval_env == nullptr || options.eval_every_ == 0
+                                   ? std::string("off")
+                                   : std::to_string(options.eval_every_) + "x" + std::to_string(options.eval_episodes_) +
+                                         " seed " + std::to_string(options.eval_env_seed_));
+  archive.value("next_episode", state.next_episode);
+  archive.value("total_steps", state.total_steps);
+  metrics(archive, "episodes", state.result.episodes, kEpisodeColumns);
+  metrics(archive, "evaluations", state.result.evaluations, kEvaluationColumns);
+  std::string engine = archive.saving() ? env.engine_state() : std::string();
+  archive.text("env_engine", engine);
+  if (archive.loading()) env.set_engine_state(engine);
+  if (eval_env != nullptr) {
+    std::string eval_engine = archive.saving() ? eval_env->engine_state() : std::string();
+    archive.text("eval_env_engine", eval_engine);
+    if (archive.loading()) eval_env->set_engine_state(eval_engine);
+  }
+  archive.object("agent", agent);
+  archive.check_all_visited();
+}
+
+// Restores `state`, the envs and the agent from options.checkpoint_path_: the whole file is
+// verified against this run first, so a mismatch changes nothing.
+LoopState resume(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options) {
+  StateArchive archive = StateArchive::read(options.checkpoint_path_);
+  LoopState state;
+  visit_checkpoint(archive, state, env, eval_env, agent, options);
+  archive.set_mode(StateArchive::Mode::kLoad);
+  visit_checkpoint(archive, state, env, eval_env, agent, options);
+  const int64_t restored = static_cast<int64_t>(state.result.episodes.size());
+  if (state.next_episode != restored || state.next_episode >= options.episodes_) {
+    throw std::runtime_error("checkpoint '" + options.checkpoint_path_ + "' resumes at episode " +
+                             std::to_string(state.next_episode) + " with " + std::to_string(restored) +
+                             " episodes stored; expected one before the last of " + std::to_string(options.episodes_) +
+                             " episodes, with every earlier episode stored");
+  }
+  return state;
+}
+
+void save_checkpoint(const LoopState& state, Env& env, Env* eval_env, Agent& agent, const LoopOptions& options) {
+  StateArchive archive;
+  LoopState copy = state;  // visiting takes non-const references; saving only reads them
+  visit_checkpoint(archive, copy, env, eval_env, agent, options);
+  archive.save(options.checkpoint_path_);
+}
+
 }  // namespace
+
+bool has_checkpoint(const LoopOptions& options) {
+  std::error_code ec;
+  return !options.checkpoint_path_.empty() && std::filesystem::exists(options.checkpoint_path_, ec);
+}
 
 std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& options, const EpisodeCallback& on_episode) {
   options.validate();
@@ -89,10 +229,16 @@ namespace {
 
 TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options, const EpisodeCallback& on_episode) {
   using clock = std::chrono::steady_clock;
-  TrainResult result;
+  const bool resuming = has_checkpoint(options);
+  if ((options.checkpoint_every_ > 0 || resuming) && !agent.can_checkpoint()) {
+    throw std::invalid_argument("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize); expected --checkpoint-every 0" +
+                                (resuming ? " and no checkpoint at '" + options.checkpoint_path_ + "'" : std::string()));
+  }
+  LoopState state = resuming ? resume(env, eval_env, agent, options) : LoopState();
+  TrainResult& result = state.result;
   std::vector<EpisodeMetrics>& all = result.episodes;
-  int64_t total_steps = 0;
-  for (int64_t ep = 0; ep < options.episodes_; ++ep) {
+  int64_t& total_steps = state.total_steps;
+  for (int64_t ep = state.next_episode; ep < options.episodes_; ++ep) {
     const auto start = clock::now();
     agent.begin_episode(ep);
     Eigen::VectorXf obs = ep == 0 ? env.reset(options.env_seed_) : env.reset();
@@ -132,10 +278,15 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     if (eval_env != nullptr && options.eval_every_ > 0 && (ep + 1) % options.eval_every_ == 0) {
       evaluate(*eval_env, agent, options, ep + 1, result.evaluations.empty(), result.evaluations);
     }
+    if (options.checkpoint_every_ > 0 && (ep + 1) % options.checkpoint_every_ == 0 && ep + 1 < options.episodes_ &&
+        !(options.max_steps_ > 0 && total_steps >= options.max_steps_)) {
+      state.next_episode = ep + 1;
+      save_checkpoint(state, env, eval_env, agent, options);
+    }
     if (on_episode && !on_episode(m)) break;
     if (options.max_steps_ > 0 && total_steps >= options.max_steps_) break;
   }
-  return result;
+  return std::move(state.result);
 }
 
 }  // namespace

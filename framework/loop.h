@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace ar {
@@ -42,22 +43,40 @@ struct LoopOptions {
   /// Seed of the evaluation env's first reset (RunRngs::eval_env_seed); later evaluation
   /// episodes continue its generator. Default: 0.
   uint64_t eval_env_seed_ = 0;
+
+  /// Checkpoints: after every checkpoint_every_-th episode but the last, the whole state of the
+  /// run (Agent::serialize, both envs' engines, the episodes and evaluations so far, the step
+  /// count) is written atomically to checkpoint_path_. 0: never. Default: 0.
+  int64_t checkpoint_every_ = 0;
+  /// Where checkpoints go. When this file exists as the run starts, the run resumes from it
+  /// (whatever checkpoint_every_ is) and its result equals the uninterrupted run's bit for bit,
+  /// wall-clock columns apart. Empty: no checkpoints. Default: empty.
+  std::string checkpoint_path_;
   LoopOptions& episodes(int64_t v) { episodes_ = v; return *this; }
   LoopOptions& env_seed(uint64_t v) { env_seed_ = v; return *this; }
   LoopOptions& max_steps(int64_t v) { max_steps_ = v; return *this; }
   LoopOptions& eval_every(int64_t v) { eval_every_ = v; return *this; }
   LoopOptions& eval_episodes(int64_t v) { eval_episodes_ = v; return *this; }
   LoopOptions& eval_env_seed(uint64_t v) { eval_env_seed_ = v; return *this; }
+  LoopOptions& checkpoint_every(int64_t v) { checkpoint_every_ = v; return *this; }
+  LoopOptions& checkpoint_path(std::string v) { checkpoint_path_ = std::move(v); return *this; }
   void validate() const;
 };
 
 /// Called after every episode; return false to stop training early.
 using EpisodeCallback = std::function<bool(const EpisodeMetrics&)>;
 
-/// Runs `options.episodes` episodes of `agent` on `env`. Returns the metrics of every episode.
-/// options.eval_every_ must be 0 (evaluation needs train_and_evaluate's second env).
+/// Runs `options.episodes` episodes of `agent` on `env`. Returns the metrics of every episode
+/// (those a checkpoint restored included). options.eval_every_ must be 0 (evaluation needs
+/// train_and_evaluate's second env). With checkpoints on, throws std::invalid_argument before
+/// any step when the agent cannot checkpoint (Agent::can_checkpoint), and std::runtime_error
+/// naming the file and the first mismatch when the checkpoint to resume from is not one of
+/// this run (another agent, env, seed or configuration); the agent is then unchanged.
 std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& options,
                                   const EpisodeCallback& on_episode = {});
+
+/// Whether `options` resume from a checkpoint: checkpoint_path_ is set and the file exists.
+bool has_checkpoint(const LoopOptions& options);
 
 /// One greedy evaluation episode.
 struct EvaluationMetrics {

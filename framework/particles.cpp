@@ -1,5 +1,7 @@
 #include "framework/particles.h"
 
+#include "models/state.h"
+
 #include "framework/seeding.h"
 
 #include <torch/torch.h>
@@ -381,6 +383,41 @@ torch::Tensor scatter_members(int64_t members, int64_t k, at::IntArrayRef rest,
     out.index_copy_(0, idx, member(j, idx));
   }
   return out;
+}
+
+void ParticleDynamics::serialize(StateArchive&) {
+  throw std::logic_error("uncertainty source '" + label() + "' cannot checkpoint (ParticleDynamics::serialize); expected --checkpoint-every 0");
+}
+
+void ValueUncertainty::serialize(StateArchive&) {
+  throw std::logic_error("value uncertainty source '" + label() + "' cannot checkpoint (ValueUncertainty::serialize); expected --checkpoint-every 0");
+}
+
+void DropoutDynamics::serialize(StateArchive& archive) {
+  archive.module("f", *f_);
+  archive.object("opt", *opt_);
+}
+
+void EnsembleDynamics::serialize(StateArchive& archive) {
+  archive.expect("members", std::to_string(members_.size()));
+  archive.value("seed", seed_);
+  for (size_t j = 0; j < members_.size(); ++j) {
+    archive.module("f" + std::to_string(j), *members_[j]);
+    archive.object("opt" + std::to_string(j), *opts_[j]);
+  }
+}
+
+void DropoutValue::serialize(StateArchive& archive) {
+  archive.module("v", *v_);
+  archive.object("opt", *opt_);
+}
+
+void EnsembleValue::serialize(StateArchive& archive) {
+  archive.expect("members", std::to_string(members_.size()));
+  for (size_t j = 0; j < members_.size(); ++j) {
+    archive.module("v" + std::to_string(j), *members_[j]);
+    archive.object("opt" + std::to_string(j), *opts_[j]);
+  }
 }
 
 }  // namespace ar

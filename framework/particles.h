@@ -28,6 +28,8 @@
 
 namespace ar {
 
+class StateArchive;
+
 /// One model step of K particles: particles [K, n, D], encoded actions [n, A] -> [K, n, D].
 /// Whatever stays fixed over a rollout (masks, members) is captured inside; `gen` is the
 /// rollout's generator (TS1 draws from it; the dropout source draws nothing).
@@ -60,6 +62,9 @@ class ParticleDynamics {
                      const ActionEncoder& encode, at::Generator& gen) = 0;
   /// The networks (one for dropout, E for an ensemble), for inspection and checkpoints.
   virtual std::vector<DynamicsModel> networks() const = 0;
+  /// Checkpoint state: every network (its normalizers included) and its optimizer. Default:
+  /// throws std::logic_error naming the source (a user's source must implement it to checkpoint).
+  virtual void serialize(StateArchive& archive);
 };
 
 /// What a source needs to build its networks (the agent's f settings).
@@ -107,6 +112,7 @@ class DropoutDynamics final : public ParticleDynamics {
   void train(const TransitionBatch& batch, const torch::Tensor& actions, const ReplayBuffer& replay,
              const ActionEncoder& encode, at::Generator& gen) override;
   std::vector<DynamicsModel> networks() const override { return {f_}; }
+  void serialize(StateArchive& archive) override;
   const DynamicsModel& model() const { return f_; }
 
  private:
@@ -141,6 +147,7 @@ class EnsembleDynamics final : public ParticleDynamics {
   void train(const TransitionBatch& batch, const torch::Tensor& actions, const ReplayBuffer& replay,
              const ActionEncoder& encode, at::Generator& gen) override;
   std::vector<DynamicsModel> networks() const override { return members_; }
+  void serialize(StateArchive& archive) override;
   int64_t size() const { return static_cast<int64_t>(members_.size()); }
   /// How often transition number `insertion` (0 = the first ever stored) appears in member j's
   /// bootstrap resample: Poisson(1) truncated at kMaxCount, a pure function of (seed, j,
@@ -178,6 +185,9 @@ class ValueUncertainty {
   virtual double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen, double weight) = 0;
   /// The networks (one for dropout, E for an ensemble).
   virtual std::vector<ValueModel> networks() const = 0;
+  /// Checkpoint state: every network and its optimizer. Default: throws std::logic_error
+  /// naming the source.
+  virtual void serialize(StateArchive& archive);
 };
 
 using ValueUncertaintyRegistry = Registry<ValueUncertainty, const ValueModelOptions&, at::Generator&>;
@@ -216,6 +226,7 @@ class DropoutValue final : public ValueUncertainty {
   torch::Tensor predict(const torch::Tensor& states) const override;
   double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen, double weight) override;
   std::vector<ValueModel> networks() const override { return {v_}; }
+  void serialize(StateArchive& archive) override;
 
  private:
   ValueModel v_{nullptr};
@@ -234,6 +245,7 @@ class EnsembleValue final : public ValueUncertainty {
   torch::Tensor predict(const torch::Tensor& states) const override;
   double train(const torch::Tensor& states, const torch::Tensor& targets, at::Generator& gen, double weight) override;
   std::vector<ValueModel> networks() const override { return members_; }
+  void serialize(StateArchive& archive) override;
 
  private:
   std::vector<ValueModel> members_;

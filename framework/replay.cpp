@@ -1,5 +1,7 @@
 #include "framework/replay.h"
 
+#include "models/state.h"
+
 #include <torch/torch.h>
 
 #include <cmath>
@@ -99,6 +101,21 @@ torch::Tensor ReplayBuffer::states() const { return s_.narrow(0, 0, size_); }
 torch::Tensor ReplayBuffer::state_variance() const {
   if (size_ == 0) throw std::logic_error("ReplayBuffer::state_variance: the buffer is empty");
   return torch::var(states(), /*dim=*/0, /*unbiased=*/false);
+}
+
+void ReplayBuffer::serialize(StateArchive& archive) {
+  archive.expect("capacity", std::to_string(options_.capacity_));
+  int64_t rows = size_;
+  // Every column is visited with the same row count; the last one sets size_ when loading.
+  archive.rows("s", s_, rows);
+  archive.rows("a", a_, rows);
+  archive.rows("r", r_, rows);
+  archive.rows("s2", s2_, rows);
+  archive.rows("terminated", term_, rows);
+  archive.rows("truncated", trunc_, rows);
+  archive.value("pos", pos_);
+  archive.value("added", added_);
+  if (archive.loading()) size_ = rows;
 }
 
 }  // namespace ar

@@ -10,6 +10,8 @@
 
 namespace ar {
 
+class StateArchive;
+
 /// Options for ReplayBuffer.
 /// Example: `ReplayBuffer replay(ReplayOptions(/*state_dim=*/4).capacity(100000));`
 struct ReplayOptions {
@@ -72,6 +74,8 @@ class ReplayBuffer {
   int64_t added() const { return added_; }
   /// Slot the next add() writes to.
   int64_t next_slot() const { return pos_; }
+  /// Checkpoint state: the filled rows, the write position and the count of adds.
+  void serialize(StateArchive& archive);
   /// The stored states, [size(), D] (a view, valid until the next add()).
   torch::Tensor states() const;
 

@@ -2,6 +2,7 @@
 
 #include "framework/horizon_rules.h"
 #include "framework/replay.h"
+#include "models/state.h"
 #include "models/training.h"
 
 #include <torch/torch.h>
@@ -302,6 +303,19 @@ Rollout::Rollout(RolloutOptions options, std::unique_ptr<HorizonRule> rule, std:
   unrefreshed_ = std::make_unique<UnrefreshedNormalizer>(rule_->name());
   label_ = rule_->name();
   sim_update_ = parse_sim_update(options_.sim_update_);
+}
+
+void ReplayNormalization::serialize(StateArchive& archive) {
+  archive.replace("state_var", state_var_);
+  archive.value("value_var", value_var_);
+  archive.value("refreshes", refreshes_);
+  archive.value("last_refresh_step", last_refresh_step_);
+}
+
+void Rollout::serialize(StateArchive& archive) {
+  archive.expect("label", label_);
+  archive.object("rule", *rule_);
+  archive.object("normalizer", *norm_);
 }
 
 void Rollout::on_env_step(int64_t env_step, const ReplayBuffer& replay, const RolloutModels& models,

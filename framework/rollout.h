@@ -24,6 +24,7 @@
 namespace ar {
 
 class ReplayBuffer;
+class StateArchive;
 
 // ---------------------------------------------------------------------------------------------
 // What the rollout calls
@@ -84,6 +85,10 @@ class VarianceNormalizer {
   /// (and model()) the variance over the K particles of V's mean at each particle, [n, 1],
   /// instead of f's per-dimension variance [n, D] (the value-space normalizer).
   virtual bool model_in_value_units() const { return false; }
+  /// Checkpoint state: what the normalizer keeps across env steps (its divisors, counters).
+  /// Default: nothing. A normalizer with such state must override it, or a run resumed from a
+  /// checkpoint is not the uninterrupted run.
+  virtual void serialize(StateArchive& archive) { (void)archive; }
   /// Called by the agent after every environment step (env_step counts from 1); a normalizer
   /// that depends on data refreshes itself here. `value_samples` is RolloutModels::value_samples.
   virtual void on_env_step(int64_t env_step, const ReplayBuffer& replay,
@@ -124,6 +129,7 @@ class ReplayNormalization final : public VarianceNormalizer {
   const torch::Tensor& state_variance() const { return state_var_; }
   double value_variance() const { return value_var_; }
   int64_t refreshes() const { return refreshes_; }
+  void serialize(StateArchive& archive) override;
 
  private:
   int64_t every_, sample_size_;
@@ -176,6 +182,10 @@ class HorizonRule {
   virtual bool uses_normalizer() const { return false; }
   /// After every environment step (env_step counts from 1); schedules update here.
   virtual void on_env_step(int64_t env_step) { (void)env_step; }
+  /// Checkpoint state: what the rule keeps across rollouts (a running threshold, a schedule's
+  /// horizon). Default: nothing (state within one rollout is reset by begin_rollout). A rule
+  /// with state across rollouts must override it, or a resumed run is not the uninterrupted one.
+  virtual void serialize(StateArchive& archive) { (void)archive; }
   /// At the start of every rollout of `start_rows` rows (B, active or not).
   virtual void begin_rollout(int64_t start_rows, at::Generator& gen) { (void)start_rows, (void)gen; }
   /// Per active row: stop before keeping this step's transition? [n] bool. Random rules draw
@@ -348,6 +358,8 @@ class Rollout {
   HorizonRule& rule() { return *rule_; }
   const VarianceNormalizer& normalizer() const { return *norm_; }
   VarianceNormalizer& normalizer() { return *norm_; }
+  /// Checkpoint state: the rule's and the normalizer's (keys "rule.", "normalizer.").
+  void serialize(StateArchive& archive);
 
  private:
   // Whether the rule reads the normalizer (declared, or implied by needing the value variance).

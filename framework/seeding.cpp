@@ -1,5 +1,7 @@
 #include "framework/seeding.h"
 
+#include "models/state.h"
+
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <mutex>
@@ -49,6 +51,15 @@ int64_t uniform_int(at::Generator& gen, int64_t n) {
     r = impl->random64();
   } while (r >= limit);
   return static_cast<int64_t>(r % un);
+}
+
+void RunRngs::serialize(StateArchive& archive) {
+  archive.expect("seed", std::to_string(seed));
+  archive.generator("exploration", exploration);
+  archive.generator("model_init", model_init);
+  archive.generator("dropout", dropout);
+  archive.generator("replay", replay);
+  archive.generator("evaluation", evaluation);
 }
 
 }  // namespace ar

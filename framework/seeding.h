@@ -9,6 +9,8 @@
 
 namespace ar {
 
+class StateArchive;
+
 /// The consumers of randomness in one run. The value is the stream id fed to derive_seed.
 enum class RngStream : uint64_t {
   kEnv = 1,          ///< env resets
@@ -42,6 +44,8 @@ struct RunRngs {
   uint64_t eval_env_seed;
   /// Draws of Agent::act_greedy, so evaluating never moves the training streams.
   at::Generator evaluation;
+  /// Checkpoint state: every generator's state (the seeds must match the saved run's).
+  void serialize(StateArchive& archive);
 };
 
 /// A uniform double in [0, 1) from 53 bits of `gen` (cheaper than a one-element tensor draw).

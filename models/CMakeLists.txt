@@ -4,6 +4,7 @@ add_library(ar_models STATIC
   normalizer.cpp
   models.cpp
   training.cpp
+  state.cpp
   kernels/dispatch.cpp
   kernels/tanh_avx2.cpp
   kernels/tanh_generic.cpp

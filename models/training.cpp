@@ -1,5 +1,7 @@
 #include "models/training.h"
 
+#include "models/state.h"
+
 #include <torch/torch.h>
 
 #include <unistd.h>
@@ -146,6 +148,12 @@ double optimize(Adam& optimizer, const std::function<double()>& add_gradients, d
   optimizer.scale_gradients(weight);
   optimizer.step();
   return loss;
+}
+
+void Adam::serialize(StateArchive& archive) {
+  archive.value("steps", step_);
+  archive.tensor("exp_avg", exp_avg_);
+  archive.tensor("exp_avg_sq", exp_avg_sq_);
 }
 
 void save_parameters(const torch::nn::Module& module, const std::string& path) {

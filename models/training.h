@@ -13,6 +13,8 @@
 
 namespace ar {
 
+class StateArchive;
+
 /// A learning quantity became non-finite (a loss, a value, a prediction): the run diverged.
 /// `quantity` names it ("V loss", "Q values"); the message adds its value and, once the
 /// training loop has seen it, the episode and env step.
@@ -60,6 +62,9 @@ class Adam {
   double lr() const { return lr_; }
   const std::string& label() const { return label_; }
   int64_t steps() const { return step_; }
+  /// Checkpoint state: the step count and both moment vectors (the parameters belong to the
+  /// module: StateArchive::module). Loading copies in place, so the module stays connected.
+  void serialize(StateArchive& archive);
   /// The flat parameter vector [P] that every parameter is a view of.
   const torch::Tensor& flat_parameters() const { return flat_param_; }
 

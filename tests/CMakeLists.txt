@@ -10,7 +10,7 @@ ar_add_test(envs_tests
   SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/replay_input_test.cpp envs/termination_test.cpp
   LIBS ar::envs)
 ar_add_test(models_tests
-  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp models/kernels/dense_test.cpp
+  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/state_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp models/kernels/dense_test.cpp
   LIBS ar::models ar::framework)
 ar_add_test(framework_tests
   SOURCES framework/experiment_test.cpp framework/horizon_rules_test.cpp framework/io_test.cpp
@@ -18,7 +18,7 @@ ar_add_test(framework_tests
           framework/rollout_test.cpp framework/seeding_test.cpp
   LIBS ar::framework)
 ar_add_test(agents_tests
-  SOURCES agents/agent_util_test.cpp agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
+  SOURCES agents/agent_util_test.cpp agents/checkpoint_test.cpp agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
   LIBS ar::agents)
 # Learning checks with small fixed budgets: ctest -L slow runs only these, -LE slow skips them.
 if(AR_SLOW_TESTS)
@@ -82,6 +82,12 @@ if(AR_BUILD_EXPERIMENTS AND Python3_Interpreter_FOUND)
             --main $<TARGET_FILE:paper_cartpole> --compare-runs ${PROJECT_SOURCE_DIR}/experiments/compare_runs.py
             --sbatch-script ${PROJECT_SOURCE_DIR}/scripts/slurm/paper_full.sbatch)
   set_tests_properties(experiments.shards PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
+  # Sweeps SIGKILLed at random moments and restarted equal uninterrupted ones (checkpoints).
+  add_test(NAME experiments.checkpoints
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/checkpoints.py
+            --paper-cartpole $<TARGET_FILE:paper_cartpole> --compare-agents $<TARGET_FILE:compare_agents>
+            --compare-runs ${PROJECT_SOURCE_DIR}/experiments/compare_runs.py)
+  set_tests_properties(experiments.checkpoints PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
 endif()
 
 # The tutorial agent (docs/writing-an-agent.md) runs with the shared rollout.

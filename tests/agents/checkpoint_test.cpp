@@ -1,0 +1,171 @@
+// Checkpoints of whole runs (framework/loop.h, Agent::serialize): a run stopped after a
+// checkpoint and resumed in fresh objects gives the uninterrupted run's episodes and
+// evaluations exactly, for every built-in agent and the stateful rules, normalizers, ensembles
+// and learned termination; a checkpoint of another run is refused before anything changes.
+#include "agents/registry.h"
+#include "envs/registry.h"
+#include "envs/termination.h"
+#include "framework/experiment.h"
+#include "framework/loop.h"
+#include "framework/seeding.h"
+#include "models/state.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+namespace ar {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Case {
+  std::string agent, env, strategy, uncertainty = "dropout", value = "dropout", termination = "known";
+};
+
+std::ostream& operator<<(std::ostream& os, const Case& c) {
+  return os << c.agent << " " << c.env << " " << c.strategy << " f=" << c.uncertainty << " v=" << c.value << " term="
+            << c.termination;
+}
+
+constexpr int64_t kEpisodes = 6;
+
+// Fresh env, agent and evaluation env for seed 3: what a new process builds.
+struct World {
+  std::unique_ptr<Env> env, eval_env;
+  RunRngs rngs;
+  std::unique_ptr<Agent> agent;
+  explicit World(const Case& c, uint64_t seed = 3)
+      : env(make_env(c.env)), eval_env(make_env(c.env)), rngs(seed), max_steps(c.env == "Pendulum-v1" ? 0 : 400) {
+    RolloutOptions rollout = RolloutOptions().strategy(c.strategy).particles(4).termination(c.termination);
+    const AgentContext ctx{env->observation_space(), env->action_space(), termination_fn(c.env), rngs, rollout,
+                           c.uncertainty, 8, c.value};
+    agent = agent_registry().make(c.agent, ctx);
+  }
+  // CartPole's early episodes are short; Pendulum's are 200 steps each: no step cap there.
+  int64_t max_steps;
+  LoopOptions options(const std::string& checkpoint, int64_t every) const {
+    return LoopOptions()
+        .episodes(kEpisodes)
+        .max_steps(max_steps)
+        .env_seed(rngs.env_seed)
+        .eval_every(2)
+        .eval_episodes(1)
+        .eval_env_seed(rngs.eval_env_seed)
+        .checkpoint_every(every)
+        .checkpoint_path(checkpoint);
+  }
+};
+
+void expect_same(const TrainResult& a, const TrainResult& b) {
+  ASSERT_EQ(a.episodes.size(), b.episodes.size());
+  for (size_t i = 0; i < a.episodes.size(); ++i) {
+    const EpisodeMetrics &x = a.episodes[i], &y = b.episodes[i];
+    EXPECT_EQ(x.episode, y.episode);
+    EXPECT_EQ(x.return_, y.return_) << "episode " << i;
+    EXPECT_EQ(x.length, y.length) << "episode " << i;
+    // Bit for bit (NaN where neither measured).
+    EXPECT_TRUE(x.mean_horizon == y.mean_horizon || (std::isnan(x.mean_horizon) && std::isnan(y.mean_horizon))) << i;
+    EXPECT_TRUE(x.mean_model_error == y.mean_model_error || (std::isnan(x.mean_model_error) && std::isnan(y.mean_model_error))) << i;
+    EXPECT_TRUE(x.mean_value_error == y.mean_value_error || (std::isnan(x.mean_value_error) && std::isnan(y.mean_value_error))) << i;
+    EXPECT_EQ(x.terminated, y.terminated);
+    EXPECT_EQ(x.truncated, y.truncated);
+  }
+  ASSERT_EQ(a.evaluations.size(), b.evaluations.size());
+  for (size_t i = 0; i < a.evaluations.size(); ++i) {
+    EXPECT_EQ(a.evaluations[i].after_episode, b.evaluations[i].after_episode);
+    EXPECT_EQ(a.evaluations[i].return_, b.evaluations[i].return_) << "evaluation " << i;
+    EXPECT_EQ(a.evaluations[i].length, b.evaluations[i].length) << "evaluation " << i;
+  }
+}
+
+std::string checkpoint_file(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("ar_checkpoint_test_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const fs::path p = dir / (name + ".pt");
+  fs::remove(p);
+  return p.string();
+}
+
+class CheckpointTest : public ::testing::TestWithParam<Case> {};
+
+TEST_P(CheckpointTest, AResumedRunIsTheUninterruptedRun) {
+  const Case& c = GetParam();
+  World whole(c);
+  const TrainResult expected = train_and_evaluate(*whole.env, *whole.eval_env, *whole.agent, whole.options("", 0));
+  ASSERT_GE(expected.episodes.size(), 3u) << c;
+
+  // Checkpoints after episodes 2 and 4; the "kill" comes during episode 5 (the loop is told to
+  // stop after it, and its result is dropped as a killed process's would be).
+  const std::string path = checkpoint_file(c.agent + "_" + std::to_string(std::hash<std::string>{}(c.strategy + c.uncertainty + c.value + c.termination)));
+  {
+    World first(c);
+    int64_t seen = 0;
+    train_and_evaluate(*first.env, *first.eval_env, *first.agent, first.options(path, 2),
+                       [&](const EpisodeMetrics&) { return ++seen < 5; });
+  }
+  ASSERT_TRUE(fs::exists(path)) << c;
+  World resumed(c);
+  const TrainResult got = train_and_evaluate(*resumed.env, *resumed.eval_env, *resumed.agent, resumed.options(path, 2));
+  expect_same(expected, got);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Agents, CheckpointTest,
+    ::testing::Values(Case{"vlearning", "CartPole-v1", "adaptive"}, Case{"vlearning", "CartPole-v1", "fixed2", "ensemble:e=2", "ensemble:e=2"},
+                      Case{"vlearning", "CartPole-v1", "macura:norm=running", "dropout", "dropout", "learned"},
+                      Case{"vlearning", "CartPole-v1", "mbpo:x0=0:x1=100:h0=1:h1=3"},
+                      Case{"dynaq", "CartPole-v1", "fixed2"}, Case{"dynaq", "CartPole-v1", "adaptive", "dropout", "ensemble:e=2"},
+                      Case{"ddpg", "Pendulum-v1", "fixed2"}, Case{"ddpg", "Pendulum-v1", "none", "ensemble:e=2", "ensemble:e=2"}));
+
+TEST(Checkpoint, ACheckpointOfAnotherSeedIsRefusedAndChangesNothing) {
+  const Case c{"vlearning", "CartPole-v1", "fixed2"};
+  const std::string path = checkpoint_file("other_seed");
+  {
+    World first(c, 3);
+    int64_t seen = 0;
+    train(*first.env, *first.agent, first.options(path, 2).eval_every(0), [&](const EpisodeMetrics&) { return ++seen < 3; });
+  }
+  ASSERT_TRUE(fs::exists(path));
+  World clean(c, 4);
+  const std::vector<EpisodeMetrics> expected = train(*clean.env, *clean.agent, clean.options("", 0).eval_every(0));
+  World other(c, 4);
+  try {
+    train(*other.env, *other.agent, other.options(path, 2).eval_every(0));
+    FAIL() << "a checkpoint of another seed was resumed from";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("env_seed"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+  // The refused file changed neither the agent nor the env: the run goes on as a fresh one.
+  const std::vector<EpisodeMetrics> got = train(*other.env, *other.agent, other.options("", 0).eval_every(0));
+  expect_same(TrainResult{expected, {}}, TrainResult{got, {}});
+}
+
+TEST(Checkpoint, AnAgentThatCannotCheckpointIsRefusedBeforeAnyStep) {
+  struct Plain final : Agent {
+    std::string name() const override { return "plain"; }
+    Action act(const Eigen::VectorXf&) override { return Action::discrete(0); }
+    void observe(const Transition&) override { ++observed; }
+    UpdateInfo update() override { return {}; }
+    int observed = 0;
+  } agent;
+  std::unique_ptr<Env> env = make_env("CartPole-v1");
+  EXPECT_THROW(train(*env, agent, LoopOptions().episodes(2).checkpoint_every(1).checkpoint_path(checkpoint_file("plain"))),
+               std::invalid_argument);
+  EXPECT_EQ(agent.observed, 0);
+  EXPECT_THROW(LoopOptions().checkpoint_every(1).validate(), std::invalid_argument);  // no path
+}
+
+TEST(Checkpoint, NoCheckpointIsWrittenAfterTheLastEpisode) {
+  const Case c{"dynaq", "CartPole-v1", "none"};
+  const std::string path = checkpoint_file("last");
+  World w(c);
+  train(*w.env, *w.agent, w.options(path, kEpisodes).eval_every(0));
+  EXPECT_FALSE(fs::exists(path));
+}
+
+}  // namespace
+}  // namespace ar
