@@ -170,11 +170,18 @@ torch::Tensor DdpgAgent::value_samples(const torch::Tensor& states, int64_t k) {
   });
 }
 
+namespace {
+// An action tensor [A] as the env's Action (double values).
+Action continuous_action(const torch::Tensor& a) {
+  const torch::Tensor ad = a.to(torch::kDouble).contiguous();
+  return Action::continuous(Eigen::Map<const Eigen::VectorXd>(ad.data_ptr<double>(), ad.numel()));
+}
+}  // namespace
+
 Action DdpgAgent::act_greedy(const Eigen::VectorXf& observation) {
   const torch::Tensor mean = policy(observation_tensor(observation));
   check_finite(mean, "actor actions");
-  const torch::Tensor ad = torch::max(torch::min(mean[0], high_), low_).to(torch::kDouble).contiguous();
-  return Action::continuous(Eigen::Map<const Eigen::VectorXd>(ad.data_ptr<double>(), action_dim_));
+  return continuous_action(torch::max(torch::min(mean[0], high_), low_));
 }
 
 Action DdpgAgent::act(const Eigen::VectorXf& observation) {
@@ -187,8 +194,7 @@ Action DdpgAgent::act(const Eigen::VectorXf& observation) {
     check_finite(mean, "actor actions");
     a = torch::max(torch::min(mean[0] + noise * (high_ - low_) / 2, high_), low_);
   }
-  const torch::Tensor ad = a.to(torch::kDouble).contiguous();
-  return Action::continuous(Eigen::Map<const Eigen::VectorXd>(ad.data_ptr<double>(), action_dim_));
+  return continuous_action(a);
 }
 
 void DdpgAgent::observe(const Transition& t) {

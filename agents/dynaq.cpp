@@ -107,9 +107,7 @@ torch::Tensor DynaQAgent::value_samples(const torch::Tensor& states, int64_t k) 
 
 Action DynaQAgent::act(const Eigen::VectorXf& observation) {
   if (uniform01(rngs_.exploration) < epsilon_) return Action::discrete(uniform_int(rngs_.exploration, n_actions_));
-  const torch::Tensor q = q_values(observation_tensor(observation));
-  check_finite(q, "Q values");
-  return Action::discrete(q.argmax(1).item<int64_t>());
+  return act_greedy(observation);
 }
 
 Action DynaQAgent::act_greedy(const Eigen::VectorXf& observation) {

@@ -95,43 +95,63 @@ std::string episodes_jsonl(const RunSpec& run, const std::vector<EpisodeMetrics>
   return text;
 }
 
-std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
+namespace {
+
+// A row the reader rejects for what it holds rather than how it is written.
+struct BadRow : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Reads the CSV at `path` whose first line must be `header`, handing each further line's cells
+// (exactly `cells` of them) to `row`. Whatever `row` throws is reported as
+// "<who>: '<path>' line N: <problem>": a BadRow's text, else "malformed (<what>)".
+void for_each_csv_row(const std::string& path, const std::string& header, const std::string& who, size_t cells,
+                      const std::function<void(const std::vector<std::string>&)>& row) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error("read_episodes_csv: cannot open '" + path + "'");
+  if (!in) throw std::runtime_error(who + ": cannot open '" + path + "'");
   std::string line;
-  if (!std::getline(in, line) || line != kEpisodeHeader) {
-    throw std::runtime_error("read_episodes_csv: '" + path + "' line 1 is not the expected header");
+  if (!std::getline(in, line) || line != header) {
+    throw std::runtime_error(who + ": '" + path + "' line 1 is not the expected header");
   }
-  std::vector<EpisodeMetrics> out;
   int64_t line_no = 1;
   while (std::getline(in, line)) {
     ++line_no;
-    const std::vector<std::string> c = split(line);
+    std::string problem;
     try {
-      if (c.size() != 10) throw std::invalid_argument("expected 10 cells");
-      EpisodeMetrics m;
-      m.episode = std::stoll(c[0]);
-      m.return_ = parse_num(c[1]);
-      m.length = std::stoll(c[2]);
-      m.mean_horizon = parse_num(c[3]);
-      m.mean_model_error = parse_num(c[4]);
-      m.mean_value_error = parse_num(c[5]);
-      m.wall_seconds = parse_num(c[6]);
-      m.steps_per_second = parse_num(c[7]);
-      m.terminated = c[8] == "1";
-      m.truncated = c[9] == "1";
-      out.push_back(m);
+      const std::vector<std::string> c = split(line);
+      if (c.size() != cells) throw std::invalid_argument("expected " + std::to_string(cells) + " cells");
+      row(c);
+    } catch (const BadRow& e) {
+      problem = e.what();
     } catch (const std::exception& e) {
-      throw std::runtime_error("read_episodes_csv: '" + path + "' line " + std::to_string(line_no) + " is malformed (" +
-                               e.what() + ")");
+      problem = std::string("malformed (") + e.what() + ")";
     }
+    if (!problem.empty()) throw std::runtime_error(who + ": '" + path + "' line " + std::to_string(line_no) + ": " + problem);
   }
-  return out;
 }
 
-namespace {
 constexpr const char* kEvaluationHeader = "after_episode,index,return,length,terminated,truncated";
+
 }  // namespace
+
+std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
+  std::vector<EpisodeMetrics> out;
+  for_each_csv_row(path, kEpisodeHeader, "read_episodes_csv", 10, [&](const std::vector<std::string>& c) {
+    EpisodeMetrics m;
+    m.episode = std::stoll(c[0]);
+    m.return_ = parse_num(c[1]);
+    m.length = std::stoll(c[2]);
+    m.mean_horizon = parse_num(c[3]);
+    m.mean_model_error = parse_num(c[4]);
+    m.mean_value_error = parse_num(c[5]);
+    m.wall_seconds = parse_num(c[6]);
+    m.steps_per_second = parse_num(c[7]);
+    m.terminated = c[8] == "1";
+    m.truncated = c[9] == "1";
+    out.push_back(m);
+  });
+  return out;
+}
 
 std::string evaluations_csv(const std::vector<EvaluationMetrics>& evaluations) {
   std::string text = std::string(kEvaluationHeader) + "\n";
@@ -143,41 +163,23 @@ std::string evaluations_csv(const std::vector<EvaluationMetrics>& evaluations) {
 }
 
 std::vector<EvaluationMetrics> read_evaluations_csv(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error("read_evaluations_csv: cannot open '" + path + "'");
-  std::string line;
-  if (!std::getline(in, line) || line != kEvaluationHeader) {
-    throw std::runtime_error("read_evaluations_csv: '" + path + "' line 1 is not the expected header");
-  }
   std::vector<EvaluationMetrics> out;
-  int64_t line_no = 1;
-  while (std::getline(in, line)) {
-    ++line_no;
-    const std::vector<std::string> c = split(line);
-    std::string problem;
-    try {
-      if (c.size() != 6) throw std::invalid_argument("expected 6 cells");
-      EvaluationMetrics m;
-      m.after_episode = std::stoll(c[0]);
-      m.index = std::stoll(c[1]);
-      m.return_ = parse_num(c[2]);
-      m.length = std::stoll(c[3]);
-      m.terminated = c[4] == "1";
-      m.truncated = c[5] == "1";
-      const EvaluationMetrics* prev = out.empty() ? nullptr : &out.back();
-      const bool next_index = prev != nullptr && m.after_episode == prev->after_episode && m.index == prev->index + 1;
-      const bool new_eval = m.index == 0 && (prev == nullptr || m.after_episode > prev->after_episode);
-      if (!std::isfinite(m.return_)) problem = "a non-finite return";
-      else if (m.length < 1) problem = "length " + std::to_string(m.length);
-      else if (!next_index && !new_eval) problem = "evaluation ids out of order";
-      if (problem.empty()) out.push_back(m);
-    } catch (const std::exception& e) {
-      problem = std::string("malformed (") + e.what() + ")";
-    }
-    if (!problem.empty()) {
-      throw std::runtime_error("read_evaluations_csv: '" + path + "' line " + std::to_string(line_no) + ": " + problem);
-    }
-  }
+  for_each_csv_row(path, kEvaluationHeader, "read_evaluations_csv", 6, [&](const std::vector<std::string>& c) {
+    EvaluationMetrics m;
+    m.after_episode = std::stoll(c[0]);
+    m.index = std::stoll(c[1]);
+    m.return_ = parse_num(c[2]);
+    m.length = std::stoll(c[3]);
+    m.terminated = c[4] == "1";
+    m.truncated = c[5] == "1";
+    const EvaluationMetrics* prev = out.empty() ? nullptr : &out.back();
+    const bool next_index = prev != nullptr && m.after_episode == prev->after_episode && m.index == prev->index + 1;
+    const bool new_eval = m.index == 0 && (prev == nullptr || m.after_episode > prev->after_episode);
+    if (!std::isfinite(m.return_)) throw BadRow("a non-finite return");
+    if (m.length < 1) throw BadRow("length " + std::to_string(m.length));
+    if (!next_index && !new_eval) throw BadRow("evaluation ids out of order");
+    out.push_back(m);
+  });
   return out;
 }
 

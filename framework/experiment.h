@@ -5,7 +5,6 @@
 /// markdown summary. Agent-agnostic: the caller supplies the function that performs one run.
 
 #include "framework/loop.h"
-#include "framework/rollout.h"
 
 #include <cstdint>
 #include <functional>
@@ -14,6 +13,9 @@
 #include <vector>
 
 namespace ar {
+
+// Only named here (estimated_run_cost): framework/rollout.h defines it.
+struct RolloutOptions;
 
 /// One run of a comparison.
 struct RunSpec {

@@ -1,5 +1,6 @@
 // Comparison runner: CSV round trip, confidence intervals, aggregation, resume.
 #include "framework/experiment.h"
+#include "framework/rollout.h"
 #include "models/training.h"
 
 #include <gtest/gtest.h>
@@ -39,6 +40,16 @@ std::vector<EpisodeMetrics> fake_episodes(int64_t n, double base) {
     out.push_back(m);
   }
   return out;
+}
+
+// A run function that counts its calls and returns fake_episodes(n, seed), reporting each episode.
+RunFunction counting_run(std::atomic<int>& calls, int64_t n) {
+  return [&calls, n](const RunSpec& s, const EpisodeCallback& cb) -> RunResult {
+    ++calls;
+    auto eps = fake_episodes(n, static_cast<double>(s.seed));
+    for (const auto& m : eps) cb(m);
+    return eps;
+  };
 }
 
 class ExperimentTest : public ::testing::Test {
@@ -141,12 +152,7 @@ TEST_F(ExperimentTest, ResumesCompletedRunsAndRedoesPartialOnes) {
   o.episodes = 3;
   o.progress_seconds = 0.05;
   std::atomic<int> calls{0};
-  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
-    ++calls;
-    auto eps = fake_episodes(3, static_cast<double>(s.seed));
-    for (const auto& m : eps) cb(m);
-    return eps;
-  };
+  const RunFunction run = counting_run(calls, 3);
   const auto first = run_comparison(specs, o, run);
   EXPECT_EQ(calls.load(), 3);
   for (const auto& r : first) EXPECT_FALSE(r.resumed);
@@ -203,12 +209,7 @@ TEST_F(ExperimentTest, ResumeRedoesRunsWhoseCsvDoesNotValidate) {
   o.jobs = 1;
   o.episodes = 3;
   std::atomic<int> calls{0};
-  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
-    ++calls;
-    auto eps = fake_episodes(3, static_cast<double>(s.seed));
-    for (const auto& m : eps) cb(m);
-    return eps;
-  };
+  const RunFunction run = counting_run(calls, 3);
   const std::vector<RunSpec> specs = {{"x", 0}, {"x", 1}, {"x", 2}};
   run_comparison(specs, o, run);
   EXPECT_EQ(calls.load(), 3);
@@ -422,12 +423,7 @@ TEST_F(ExperimentTest, AShardAloneTakesEveryUnclaimedRun) {
   o.shard = Shard{1, 3};
   o.cost = [](const RunSpec& r) { return 1.0 + static_cast<double>(r.seed); };
   std::atomic<int> calls{0};
-  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
-    ++calls;
-    auto eps = fake_episodes(2, static_cast<double>(s.seed));
-    for (const auto& m : eps) cb(m);
-    return eps;
-  };
+  const RunFunction run = counting_run(calls, 2);
   const auto records = run_comparison(specs, o, run);
   EXPECT_EQ(calls.load(), 12) << "its own share, then the other shards' runs nobody claimed";
   EXPECT_EQ(missing_runs_report(records), "");
@@ -473,12 +469,7 @@ TEST_F(ExperimentTest, ARunClaimedElsewhereIsSkippedAndReportedMissing) {
   ASSERT_GE(fd, 0);
   ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
   std::atomic<int> calls{0};
-  RunFunction run = [&](const RunSpec& s, const EpisodeCallback& cb) {
-    ++calls;
-    auto eps = fake_episodes(2, static_cast<double>(s.seed));
-    for (const auto& m : eps) cb(m);
-    return eps;
-  };
+  const RunFunction run = counting_run(calls, 2);
   const auto records = run_comparison(specs, o, run);
   EXPECT_EQ(calls.load(), 2);
   EXPECT_FALSE(records[0].missing);
