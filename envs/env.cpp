@@ -44,6 +44,13 @@ double uniform(EnvRng& rng, double low, double high) {
   return low + (high - low) * u;
 }
 
+bool valid_engine_state(const std::string& text) {
+  std::istringstream is(text);
+  EnvRng rng;
+  is >> rng;
+  return !is.fail();
+}
+
 std::string Env::engine_state() const {
   std::ostringstream os;
   os << rng_;

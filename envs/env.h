@@ -81,6 +81,9 @@ using EnvRng = std::mt19937_64;
 /// resets are identical across compilers.
 double uniform(EnvRng& rng, double low, double high);
 
+/// Whether `text` is an engine state as Env::engine_state() writes it.
+bool valid_engine_state(const std::string& text);
+
 /// Gymnasium-style environment with the TimeLimit wrapper built in.
 ///
 /// The public methods are non-virtual: they check the call order, the action and the state

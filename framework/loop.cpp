@@ -3,6 +3,7 @@
 #include "models/state.h"
 #include "models/training.h"
 
+#include <spdlog/spdlog.h>
 #include <torch/types.h>
 
 #include <chrono>
@@ -148,13 +149,14 @@ void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>
   }
 }
 
-// The one description of a run's checkpoint, for saving, verifying and loading alike.
-void visit_checkpoint(StateArchive& archive, LoopState& state, Env& env, Env* eval_env, Agent& agent,
-                      const LoopOptions& options) {
+// The loop's part of a checkpoint (everything but the agent), for saving, verifying and loading
+// alike; the engines travel as text so that loading them changes no env yet.
+void visit_loop(StateArchive& archive, LoopState& state, std::string& engine, std::string* eval_engine,
+                const LoopOptions& options, const std::string& env_id) {
   archive.expect("format", "adaptive-rollout run checkpoint 1");
-  archive.expect("env", env.id());
+  archive.expect("env", env_id);
   archive.expect("env_seed", std::to_string(options.env_seed_));
-  archive.expect("evaluation", eval_env == nullptr || options.eval_every_ == 0
+  archive.expect("evaluation", eval_engine == nullptr || options.eval_every_ == 0
                                    ? std::string("off")
                                    : std::to_string(options.eval_every_) + "x" + std::to_string(options.eval_episodes_) +
                                          " seed " + std::to_string(options.eval_env_seed_));
@@ -162,40 +164,49 @@ void visit_checkpoint(StateArchive& archive, LoopState& state, Env& env, Env* ev
   archive.value("total_steps", state.total_steps);
   metrics(archive, "episodes", state.result.episodes, kEpisodeColumns);
   metrics(archive, "evaluations", state.result.evaluations, kEvaluationColumns);
-  std::string engine = archive.saving() ? env.engine_state() : std::string();
   archive.text("env_engine", engine);
-  if (archive.loading()) env.set_engine_state(engine);
-  if (eval_env != nullptr) {
-    std::string eval_engine = archive.saving() ? eval_env->engine_state() : std::string();
-    archive.text("eval_env_engine", eval_engine);
-    if (archive.loading()) eval_env->set_engine_state(eval_engine);
+  if (eval_engine != nullptr) archive.text("eval_env_engine", *eval_engine);
+}
+
+// Restores `state`, the envs and the agent from options.checkpoint_path_. Everything is checked
+// before anything changes: every key, dtype and shape (a verifying pass over the whole file),
+// then the loop's own values read into locals and checked, and only then the agent loaded and
+// the engines set. A mismatch throws std::runtime_error naming the file with nothing changed.
+LoopState resume(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options) {
+  const std::string& path = options.checkpoint_path_;
+  StateArchive archive = StateArchive::read(path);
+  LoopState state;
+  std::string engine, eval_engine;
+  std::string* eval_engine_ptr = eval_env != nullptr ? &eval_engine : nullptr;
+  visit_loop(archive, state, engine, eval_engine_ptr, options, env.id());
+  archive.object("agent", agent);
+  archive.check_all_visited();
+
+  archive.set_mode(StateArchive::Mode::kLoad);
+  visit_loop(archive, state, engine, eval_engine_ptr, options, env.id());
+  const int64_t restored = static_cast<int64_t>(state.result.episodes.size());
+  if (state.next_episode != restored || state.next_episode >= options.episodes_ || state.total_steps < 0) {
+    throw std::runtime_error("checkpoint '" + path + "' resumes at episode " + std::to_string(state.next_episode) +
+                             " with " + std::to_string(restored) + " episodes stored; expected one before the last of " +
+                             std::to_string(options.episodes_) + " episodes, with every earlier episode stored");
+  }
+  if (!valid_engine_state(engine) || (eval_env != nullptr && !valid_engine_state(eval_engine))) {
+    throw std::runtime_error("checkpoint '" + path + "' holds an env engine state that does not parse");
   }
   archive.object("agent", agent);
   archive.check_all_visited();
-}
-
-// Restores `state`, the envs and the agent from options.checkpoint_path_: the whole file is
-// verified against this run first, so a mismatch changes nothing.
-LoopState resume(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options) {
-  StateArchive archive = StateArchive::read(options.checkpoint_path_);
-  LoopState state;
-  visit_checkpoint(archive, state, env, eval_env, agent, options);
-  archive.set_mode(StateArchive::Mode::kLoad);
-  visit_checkpoint(archive, state, env, eval_env, agent, options);
-  const int64_t restored = static_cast<int64_t>(state.result.episodes.size());
-  if (state.next_episode != restored || state.next_episode >= options.episodes_) {
-    throw std::runtime_error("checkpoint '" + options.checkpoint_path_ + "' resumes at episode " +
-                             std::to_string(state.next_episode) + " with " + std::to_string(restored) +
-                             " episodes stored; expected one before the last of " + std::to_string(options.episodes_) +
-                             " episodes, with every earlier episode stored");
-  }
+  env.set_engine_state(engine);
+  if (eval_env != nullptr) eval_env->set_engine_state(eval_engine);
   return state;
 }
 
 void save_checkpoint(const LoopState& state, Env& env, Env* eval_env, Agent& agent, const LoopOptions& options) {
   StateArchive archive;
   LoopState copy = state;  // visiting takes non-const references; saving only reads them
-  visit_checkpoint(archive, copy, env, eval_env, agent, options);
+  std::string engine = env.engine_state();
+  std::string eval_engine = eval_env != nullptr ? eval_env->engine_state() : std::string();
+  visit_loop(archive, copy, engine, eval_env != nullptr ? &eval_engine : nullptr, options, env.id());
+  archive.object("agent", agent);
   archive.save(options.checkpoint_path_);
 }
 
@@ -234,7 +245,17 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     throw std::invalid_argument("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize); expected --checkpoint-every 0" +
                                 (resuming ? " and no checkpoint at '" + options.checkpoint_path_ + "'" : std::string()));
   }
+  if (options.checkpoint_every_ > 0 && !resuming) {
+    // Serialize once into memory now, so a part that cannot checkpoint (a user's uncertainty
+    // source) fails before the first step instead of at the first checkpoint, episodes later.
+    StateArchive probe;
+    probe.object("agent", agent);
+  }
   LoopState state = resuming ? resume(env, eval_env, agent, options) : LoopState();
+  if (resuming) {
+    spdlog::info("resuming from checkpoint {} at episode {} ({} env steps done)", options.checkpoint_path_,
+                 state.next_episode, state.total_steps);
+  }
   TrainResult& result = state.result;
   std::vector<EpisodeMetrics>& all = result.episodes;
   int64_t& total_steps = state.total_steps;
@@ -285,6 +306,11 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     }
     if (on_episode && !on_episode(m)) break;
     if (options.max_steps_ > 0 && total_steps >= options.max_steps_) break;
+  }
+  if (!options.checkpoint_path_.empty() && static_cast<int64_t>(result.episodes.size()) == options.episodes_) {
+    // The run is complete: a checkpoint left at the path would be resumed by the next run there.
+    std::error_code ec;
+    std::filesystem::remove(options.checkpoint_path_, ec);
   }
   return std::move(state.result);
 }

@@ -49,8 +49,13 @@ struct LoopOptions {
   /// count) is written atomically to checkpoint_path_. 0: never. Default: 0.
   int64_t checkpoint_every_ = 0;
   /// Where checkpoints go. When this file exists as the run starts, the run resumes from it
-  /// (whatever checkpoint_every_ is) and its result equals the uninterrupted run's bit for bit,
-  /// wall-clock columns apart. Empty: no checkpoints. Default: empty.
+  /// (whatever checkpoint_every_ is; logged) and its result equals the uninterrupted run's bit
+  /// for bit, wall-clock columns apart (restored episodes keep their recorded wall times and
+  /// are not passed to on_episode again). Removed when the run completes all its episodes.
+  /// The checkpoint must come from this run: agent, env, seeds, evaluation settings, network
+  /// shapes, replay capacity, rule and uncertainty labels are checked, hyperparameters such as
+  /// learning rates are not (a sweep's config.txt guards its run folders). Empty: no
+  /// checkpoints. Default: empty.
   std::string checkpoint_path_;
   LoopOptions& episodes(int64_t v) { episodes_ = v; return *this; }
   LoopOptions& env_seed(uint64_t v) { env_seed_ = v; return *this; }
@@ -68,8 +73,9 @@ using EpisodeCallback = std::function<bool(const EpisodeMetrics&)>;
 
 /// Runs `options.episodes` episodes of `agent` on `env`. Returns the metrics of every episode
 /// (those a checkpoint restored included). options.eval_every_ must be 0 (evaluation needs
-/// train_and_evaluate's second env). With checkpoints on, throws std::invalid_argument before
-/// any step when the agent cannot checkpoint (Agent::can_checkpoint), and std::runtime_error
+/// train_and_evaluate's second env). With checkpoints on, throws before any step when the agent
+/// cannot checkpoint (std::invalid_argument when Agent::can_checkpoint is false; what its
+/// serialize throws, e.g. a user's uncertainty source's std::logic_error), and std::runtime_error
 /// naming the file and the first mismatch when the checkpoint to resume from is not one of
 /// this run (another agent, env, seed or configuration); the agent is then unchanged.
 std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& options,

@@ -9,6 +9,8 @@
 #include <cstring>
 #include <sstream>
 #include <stdexcept>
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace ar {
@@ -65,7 +67,9 @@ StateArchive StateArchive::read(const std::string& path) {
     }
     const std::string key = line.substr(2);
     if (line[0] == 'U') a.undefined_.insert(key);
-    a.entries_[key] = tensors[i++];
+    if (!a.entries_.emplace(key, tensors[i++]).second) {
+      throw std::runtime_error("StateArchive: '" + path + "' names '" + key + "' twice");
+    }
   }
   if (i != tensors.size()) throw std::runtime_error("StateArchive: '" + path + "' holds more tensors than names");
   return a;
@@ -81,20 +85,22 @@ void StateArchive::save(const std::string& path) const {
   tensors[0] = bytes_tensor(names);
   const std::filesystem::path parent = std::filesystem::path(path).parent_path();
   std::error_code ec;
-  if (!parent.empty()) std::filesystem::create_directories(parent, ec);
+  if (!parent.empty() && !std::filesystem::is_directory(parent, ec)) {
+    std::filesystem::create_directories(parent, ec);
+    if (ec) throw std::runtime_error("StateArchive: cannot create the folder of '" + path + "': " + ec.message());
+  }
   std::string tmp = path + ".tmp.XXXXXX";
   const int fd = ::mkstemp(tmp.data());
   if (fd < 0) throw std::runtime_error("StateArchive: cannot create a temporary file next to '" + path + "'");
+  ::fchmod(fd, 0644);  // mkstemp's 0600 would hide the checkpoint from the group sharing a sweep
   ::close(fd);
   try {
     torch::save(tensors, tmp);
     // The rename below must not expose a file whose data is still in the page cache only.
-    FILE* f = std::fopen(tmp.c_str(), "rb");
-    if (f == nullptr || ::fsync(::fileno(f)) != 0) {
-      if (f) std::fclose(f);
-      throw std::runtime_error("fsync failed");
-    }
-    std::fclose(f);
+    const int wfd = ::open(tmp.c_str(), O_RDONLY);
+    const bool synced = wfd >= 0 && ::fsync(wfd) == 0;
+    if (wfd >= 0) ::close(wfd);
+    if (!synced) throw std::runtime_error("fsync failed");
   } catch (const std::exception& e) {
     std::remove(tmp.c_str());
     throw std::runtime_error("StateArchive: cannot write '" + path + "': " + e.what());
@@ -102,6 +108,12 @@ void StateArchive::save(const std::string& path) const {
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
     throw std::runtime_error("StateArchive: cannot rename the temporary file onto '" + path + "'");
+  }
+  // The rename itself reaches the disk with the folder's entry.
+  const int dfd = ::open(parent.empty() ? "." : parent.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
   }
 }
 
@@ -121,6 +133,9 @@ void StateArchive::fail(const std::string& full_key, const std::string& what) co
 
 void StateArchive::put(const std::string& key, torch::Tensor t) {
   const std::string k = full(key);
+  if (k.empty() || k.find('\n') != std::string::npos) {
+    throw std::logic_error("StateArchive: key '" + k + "' is invalid; expected a non-empty name without newlines");
+  }
   if (!entries_.emplace(k, std::move(t)).second) {
     throw std::logic_error("StateArchive: key '" + k + "' visited twice (two serialize() calls share a scope)");
   }

@@ -14,6 +14,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <sstream>
 #include <string>
 
 namespace ar {
@@ -99,17 +100,31 @@ TEST_P(CheckpointTest, AResumedRunIsTheUninterruptedRun) {
 
   // Checkpoints after episodes 2 and 4; the "kill" comes during episode 5 (the loop is told to
   // stop after it, and its result is dropped as a killed process's would be).
-  const std::string path = checkpoint_file(c.agent + "_" + std::to_string(std::hash<std::string>{}(c.strategy + c.uncertainty + c.value + c.termination)));
+  std::ostringstream name;
+  name << c;
+  const std::string path = checkpoint_file("run_" + std::to_string(std::hash<std::string>{}(name.str())));
+  TrainResult cut;
   {
     World first(c);
     int64_t seen = 0;
-    train_and_evaluate(*first.env, *first.eval_env, *first.agent, first.options(path, 2),
-                       [&](const EpisodeMetrics&) { return ++seen < 5; });
+    cut = train_and_evaluate(*first.env, *first.eval_env, *first.agent, first.options(path, 2),
+                             [&](const EpisodeMetrics&) { return ++seen < 5; });
   }
+  ASSERT_EQ(cut.episodes.size(), 5u) << c;
   ASSERT_TRUE(fs::exists(path)) << c;
   World resumed(c);
-  const TrainResult got = train_and_evaluate(*resumed.env, *resumed.eval_env, *resumed.agent, resumed.options(path, 2));
+  std::vector<int64_t> reported;
+  const TrainResult got = train_and_evaluate(*resumed.env, *resumed.eval_env, *resumed.agent, resumed.options(path, 2),
+                                             [&](const EpisodeMetrics& m) {
+                                               reported.push_back(m.episode);
+                                               return true;
+                                             });
   expect_same(expected, got);
+  // It did resume: only episodes 4 and 5 ran again, and the first four are the stopped run's
+  // own records (wall times included, which no rerun reproduces).
+  EXPECT_EQ(reported, (std::vector<int64_t>{4, 5})) << c;
+  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(got.episodes[i].wall_seconds, cut.episodes[i].wall_seconds) << c << " episode " << i;
+  EXPECT_FALSE(fs::exists(path)) << "a complete run removes its checkpoint";
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -118,9 +133,37 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"vlearning", "CartPole-v1", "macura:norm=running", "dropout", "dropout", "learned"},
                       Case{"vlearning", "CartPole-v1", "mbpo:x0=0:x1=100:h0=1:h1=3"},
                       Case{"dynaq", "CartPole-v1", "fixed2"}, Case{"dynaq", "CartPole-v1", "adaptive", "dropout", "ensemble:e=2"},
-                      Case{"ddpg", "Pendulum-v1", "fixed2"}, Case{"ddpg", "Pendulum-v1", "none", "ensemble:e=2", "ensemble:e=2"}));
+                      // Learning from step 100, so the checkpoints after 400 and 800 steps hold trained networks.
+                      Case{"ddpg:random_steps=100:learning_starts=100", "Pendulum-v1", "fixed2"},
+                      Case{"ddpg:random_steps=100:learning_starts=100", "Pendulum-v1", "none", "ensemble:e=2", "ensemble:e=2"}));
 
-TEST(Checkpoint, ACheckpointOfAnotherSeedIsRefusedAndChangesNothing) {
+TEST(Checkpoint, ACheckpointOfAnotherRunIsRefusedAndChangesNothing) {
+  const std::string path = checkpoint_file("other_run");
+  {
+    World first(Case{"vlearning", "CartPole-v1", "fixed2"});
+    int64_t seen = 0;
+    train(*first.env, *first.agent, first.options(path, 2).eval_every(0), [&](const EpisodeMetrics&) { return ++seen < 3; });
+  }
+  ASSERT_TRUE(fs::exists(path));
+  // Same agent, env and seed, another rule: the mismatch lies deep in the agent's state, after
+  // the networks and the replay have been verified.
+  const Case other_rule{"vlearning", "CartPole-v1", "adaptive"};
+  World clean(other_rule);
+  const std::vector<EpisodeMetrics> expected = train(*clean.env, *clean.agent, clean.options("", 0).eval_every(0));
+  World other(other_rule);
+  try {
+    train(*other.env, *other.agent, other.options(path, 2).eval_every(0));
+    FAIL() << "a checkpoint of another rule was resumed from";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("agent.rollout.label"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+  // The refused file changed neither the agent nor the env: the run goes on as a fresh one.
+  const std::vector<EpisodeMetrics> got = train(*other.env, *other.agent, other.options("", 0).eval_every(0));
+  expect_same(TrainResult{expected, {}}, TrainResult{got, {}});
+}
+
+TEST(Checkpoint, ACheckpointOfAnotherSeedIsRefused) {
   const Case c{"vlearning", "CartPole-v1", "fixed2"};
   const std::string path = checkpoint_file("other_seed");
   {
@@ -128,20 +171,13 @@ TEST(Checkpoint, ACheckpointOfAnotherSeedIsRefusedAndChangesNothing) {
     int64_t seen = 0;
     train(*first.env, *first.agent, first.options(path, 2).eval_every(0), [&](const EpisodeMetrics&) { return ++seen < 3; });
   }
-  ASSERT_TRUE(fs::exists(path));
-  World clean(c, 4);
-  const std::vector<EpisodeMetrics> expected = train(*clean.env, *clean.agent, clean.options("", 0).eval_every(0));
   World other(c, 4);
   try {
     train(*other.env, *other.agent, other.options(path, 2).eval_every(0));
     FAIL() << "a checkpoint of another seed was resumed from";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("env_seed"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
   }
-  // The refused file changed neither the agent nor the env: the run goes on as a fresh one.
-  const std::vector<EpisodeMetrics> got = train(*other.env, *other.agent, other.options("", 0).eval_every(0));
-  expect_same(TrainResult{expected, {}}, TrainResult{got, {}});
 }
 
 TEST(Checkpoint, AnAgentThatCannotCheckpointIsRefusedBeforeAnyStep) {
@@ -157,6 +193,21 @@ TEST(Checkpoint, AnAgentThatCannotCheckpointIsRefusedBeforeAnyStep) {
                std::invalid_argument);
   EXPECT_EQ(agent.observed, 0);
   EXPECT_THROW(LoopOptions().checkpoint_every(1).validate(), std::invalid_argument);  // no path
+
+  // One that says it can but has a part that cannot (a user's uncertainty source) fails before
+  // its first step too, not at its first checkpoint.
+  struct Partly final : Agent {
+    std::string name() const override { return "partly"; }
+    Action act(const Eigen::VectorXf&) override { return Action::discrete(0); }
+    void observe(const Transition&) override { ++observed; }
+    UpdateInfo update() override { return {}; }
+    bool can_checkpoint() const override { return true; }
+    void serialize(StateArchive&) override { throw std::logic_error("source 'mine' cannot checkpoint"); }
+    int observed = 0;
+  } partly;
+  EXPECT_THROW(train(*env, partly, LoopOptions().episodes(2).checkpoint_every(1).checkpoint_path(checkpoint_file("partly"))),
+               std::logic_error);
+  EXPECT_EQ(partly.observed, 0);
 }
 
 TEST(Checkpoint, NoCheckpointIsWrittenAfterTheLastEpisode) {

@@ -3,8 +3,9 @@
 SIGKILLed several times, each at a random moment after the killed process wrote a checkpoint,
 and restarted each time ends with per-run
 episodes.csv (all columns but the wall-clock ones) and evaluations.csv identical to an
-uninterrupted sweep, at least two kills came after a checkpoint (so a resumed process went on
-and checkpointed again; else the test proves nothing and fails), no checkpoint.pt or temporary file is left behind, and a bad
+uninterrupted sweep, at least two restarted processes logged that they resumed from a
+checkpoint (so one resumed, went on, checkpointed and was killed again; else the test proves
+nothing and fails), no checkpoint.pt or temporary file is left behind, and a bad
 --checkpoint-every exits 2 with nothing written. Standard library only.
 
   checkpoints.py --paper-cartpole build/experiments/paper_cartpole \
@@ -49,28 +50,32 @@ def newest_checkpoint(out):
     return max(times) if times else 0.0
 
 
-def kill_and_resume(name, cmd, out, rng, kills):
+def kill_and_resume(name, cmd, out, rng, kills, logs):
     """Starts `cmd + --out out` and SIGKILLs it `kills` times, each time a random moment after
-    that process wrote a checkpoint of its own (so every restart resumed and moved on), then
-    runs it to the end. Returns how many kills left a checkpoint to resume from."""
-    resumed_from = 0
+    that process wrote a checkpoint of its own, then runs it to the end. Returns how many of
+    the processes logged that they resumed a run from its checkpoint."""
+    texts = []
     for k in range(kills):
         start = time.time()
-        p = subprocess.Popen(cmd + ["--out", out], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        while p.poll() is None and newest_checkpoint(out) < start and time.time() - start < 120:
-            time.sleep(0.02)
-        time.sleep(rng.uniform(0.0, 1.0))
-        if p.poll() is not None:
+        log = os.path.join(logs, f"{name.replace(' ', '_')}_{k}.log")
+        with open(log, "w") as f:
+            p = subprocess.Popen(cmd + ["--out", out], stdout=f, stderr=subprocess.STDOUT)
+            while p.poll() is None and newest_checkpoint(out) < start and time.time() - start < 120:
+                time.sleep(0.02)
+            time.sleep(rng.uniform(0.0, 1.0))
+            done = p.poll() is not None
+            if not done:
+                p.send_signal(signal.SIGKILL)
+            p.wait()
+        texts.append(open(log).read())
+        if done:
             break
-        p.send_signal(signal.SIGKILL)
-        p.wait()
-        if newest_checkpoint(out) >= start:
-            resumed_from += 1
         print(f"     {name}: killed after {time.time() - start:.1f} s (kill {k + 1})")
     r = run(cmd + ["--out", out])
+    texts.append(r.stdout)
     check(r.returncode == 0, f"{name}: the restarted sweep completes (exit {r.returncode})" +
           ("" if r.returncode == 0 else "\n" + r.stdout[-2000:]))
-    return resumed_from
+    return sum(1 for t in texts if "resuming from checkpoint" in t)
 
 
 def main():
@@ -95,9 +100,9 @@ def main():
             whole, cut = os.path.join(tmp, tag + "_whole"), os.path.join(tmp, tag + "_killed")
             r = run(cmd + ["--out", whole])
             check(r.returncode == 0, f"{name}: the uninterrupted sweep completes")
-            resumed = kill_and_resume(name, cmd + ["--checkpoint-every", "1"], cut, rng, a.kills)
-            check(resumed >= 2, f"{name}: {resumed} kill(s) after a checkpoint of the killed process (at least 2 needed: "
-                               "one resume that checkpoints again)")
+            resumed = kill_and_resume(name, cmd + ["--checkpoint-every", "1"], cut, rng, a.kills, tmp)
+            check(resumed >= 2, f"{name}: {resumed} restarted process(es) resumed from a checkpoint (at least 2 needed: "
+                               "one that was killed after checkpointing again)")
             r = run([sys.executable, a.compare_runs, whole, cut])
             check(r.returncode == 0, f"{name}: killed-and-resumed episodes.csv equal the uninterrupted ones\n{r.stdout}")
             check(same_evaluations(whole, cut), f"{name}: evaluations.csv equal the uninterrupted ones")
