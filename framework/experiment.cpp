@@ -285,6 +285,38 @@ std::vector<AggregateRow> aggregate(const std::vector<RunRecord>& runs, const st
   return rows;
 }
 
+std::vector<EvaluationAggregateRow> aggregate_evaluations(const std::vector<RunRecord>& runs,
+                                                          const std::vector<std::string>& strategies) {
+  std::vector<EvaluationAggregateRow> rows;
+  for (const std::string& strategy : strategies) {
+    // after_episode -> each run's mean greedy return of that evaluation.
+    std::map<int64_t, std::vector<double>> per_eval;
+    for (const RunRecord& r : runs) {
+      if (r.spec.strategy != strategy) continue;
+      std::map<int64_t, std::pair<double, int64_t>> sums;
+      for (const EvaluationMetrics& m : r.evaluations) {
+        auto& [sum, n] = sums[m.after_episode];
+        sum += m.return_;
+        ++n;
+      }
+      for (const auto& [after, s] : sums) per_eval[after].push_back(s.first / static_cast<double>(s.second));
+    }
+    for (const auto& [after, means] : per_eval) {
+      rows.push_back(EvaluationAggregateRow{strategy, after, static_cast<int64_t>(means.size()), mean_ci(means)});
+    }
+  }
+  return rows;
+}
+
+std::string evaluations_aggregate_csv(const std::vector<EvaluationAggregateRow>& rows) {
+  std::string text = "strategy,after_episode,seeds,greedy_return_mean,greedy_return_ci95\n";
+  for (const EvaluationAggregateRow& r : rows) {
+    text += r.strategy + ',' + std::to_string(r.after_episode) + ',' + std::to_string(r.seeds) + ',' + num(r.ret.mean) +
+            ',' + num(r.ret.ci95) + '\n';
+  }
+  return text;
+}
+
 std::string aggregate_csv(const std::vector<AggregateRow>& rows) {
   std::string text =
       "strategy,episode,seeds,return_mean,return_ci95,length_mean,horizon_mean,horizon_ci95,model_error_mean,"
@@ -400,7 +432,7 @@ namespace {
 bool is_comparison_temporary(const std::string& name) {
   static const char* files[] = {"config.txt",     "aggregate.csv", "summary.md", "episodes.csv",
                                 "episodes.jsonl", "FAILED",        "config.toml", "evaluations.csv",
-                                "checkpoint.pt"};
+                                "checkpoint.pt",  "evaluations_aggregate.csv"};
   for (const char* f : files) {
     const std::string prefix = std::string(f) + ".tmp.";
     if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0) return true;
@@ -541,6 +573,11 @@ void claim_output_folder(const std::string& out, const std::string& config_text,
 std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
                                      const std::string& out, const std::string& title, const std::string& scale) {
   write_file_atomic((std::filesystem::path(out) / "aggregate.csv").string(), aggregate_csv(aggregate(records, strategies)));
+  const std::vector<EvaluationAggregateRow> evaluations = aggregate_evaluations(records, strategies);
+  if (!evaluations.empty()) {
+    write_file_atomic((std::filesystem::path(out) / "evaluations_aggregate.csv").string(),
+                      evaluations_aggregate_csv(evaluations));
+  }
   const std::string summary = summary_markdown(records, strategies, title, scale);
   write_file_atomic((std::filesystem::path(out) / "summary.md").string(), summary);
   return summary;

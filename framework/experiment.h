@@ -132,6 +132,20 @@ std::vector<AggregateRow> aggregate(const std::vector<RunRecord>& runs, const st
 /// model_error_mean,model_error_ci95,value_error_mean,value_error_ci95.
 std::string aggregate_csv(const std::vector<AggregateRow>& rows);
 
+/// Per strategy and evaluation (after_episode), across seeds: the mean over each run's
+/// evaluation episodes of that evaluation, then mean and 95% CI over the runs that have it.
+struct EvaluationAggregateRow {
+  std::string strategy;
+  int64_t after_episode = 0;
+  int64_t seeds = 0;
+  MeanCi ret;
+};
+/// Rows ordered by `strategies` then after_episode; empty when no run evaluates.
+std::vector<EvaluationAggregateRow> aggregate_evaluations(const std::vector<RunRecord>& runs,
+                                                          const std::vector<std::string>& strategies);
+/// CSV: strategy,after_episode,seeds,greedy_return_mean,greedy_return_ci95.
+std::string evaluations_aggregate_csv(const std::vector<EvaluationAggregateRow>& rows);
+
 /// Markdown table per strategy: runs, mean return over all episodes (mean over seeds of each
 /// run's mean, with 95% CI), the same over the last 20% of episodes, mean horizon, env steps/s
 /// (median over runs), wall time; when runs evaluate, two more columns: the greedy return of
@@ -167,7 +181,8 @@ enum class FolderAccess {
 void claim_output_folder(const std::string& out, const std::string& config_text,
                          FolderAccess access = FolderAccess::kExclusive);
 
-/// Writes `<out>/aggregate.csv` and `<out>/summary.md` (atomically); returns the summary.
+/// Writes `<out>/aggregate.csv`, `<out>/summary.md` and, when runs evaluate,
+/// `<out>/evaluations_aggregate.csv` (atomically); returns the summary.
 std::string write_comparison_outputs(const std::vector<RunRecord>& records, const std::vector<std::string>& strategies,
                                      const std::string& out, const std::string& title, const std::string& scale);
 

@@ -217,6 +217,22 @@ bool has_checkpoint(const LoopOptions& options) {
   return !options.checkpoint_path_.empty() && std::filesystem::exists(options.checkpoint_path_, ec);
 }
 
+void save_agent(Agent& agent, const std::string& path) {
+  if (!agent.can_checkpoint()) throw std::logic_error("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize)");
+  StateArchive archive;
+  archive.object("agent", agent);
+  archive.save(path);
+}
+
+void load_agent(Agent& agent, const std::string& path) {
+  if (!agent.can_checkpoint()) throw std::logic_error("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize)");
+  StateArchive archive = StateArchive::read(path);
+  archive.object("agent", agent);
+  archive.check_all_visited("agent.");
+  archive.set_mode(StateArchive::Mode::kLoad);
+  archive.object("agent", agent);
+}
+
 std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& options, const EpisodeCallback& on_episode) {
   options.validate();
   if (options.eval_every_ > 0) {

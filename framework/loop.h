@@ -84,6 +84,15 @@ std::vector<EpisodeMetrics> train(Env& env, Agent& agent, const LoopOptions& opt
 /// Whether `options` resume from a checkpoint: checkpoint_path_ is set and the file exists.
 bool has_checkpoint(const LoopOptions& options);
 
+/// Writes the agent's whole state (Agent::serialize) to `path` atomically, e.g. at chosen
+/// episodes for an offline analysis of its models. Throws std::logic_error when the agent
+/// cannot checkpoint, std::runtime_error naming the path on an I/O error.
+void save_agent(Agent& agent, const std::string& path);
+/// Loads into `agent` what save_agent wrote, or the agent part of a run's checkpoint
+/// (LoopOptions::checkpoint_path_). The whole agent part is verified first: a file of another
+/// agent or configuration throws std::runtime_error naming the key, with the agent unchanged.
+void load_agent(Agent& agent, const std::string& path);
+
 /// One greedy evaluation episode.
 struct EvaluationMetrics {
   int64_t after_episode = 0;  ///< training episodes completed before it (eval_every_, 2 eval_every_, ...)

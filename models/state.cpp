@@ -262,11 +262,11 @@ StateArchive::Scope::Scope(StateArchive& archive, const std::string& name) : arc
 
 StateArchive::Scope::~Scope() { archive_.prefix_.resize(previous_); }
 
-void StateArchive::check_all_visited() const {
+void StateArchive::check_all_visited(const std::string& within) const {
   if (saving()) return;
   std::vector<std::string> extra;
   for (const auto& [key, t] : entries_) {
-    if (!visited_.count(key)) extra.push_back(key);
+    if (!visited_.count(key) && key.compare(0, within.size(), within) == 0) extra.push_back(key);
   }
   if (extra.empty()) return;
   std::string list;

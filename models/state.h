@@ -92,9 +92,10 @@ class StateArchive {
     size_t previous_;
   };
 
-  /// Verifying or loading: throws std::runtime_error naming the first stored keys that no
-  /// serialize() visited (a checkpoint of another configuration). Saving: nothing.
-  void check_all_visited() const;
+  /// Verifying or loading: throws std::runtime_error naming the first stored keys (those that
+  /// start with `within`, when given) that no serialize() visited (a checkpoint of another
+  /// configuration). Saving: nothing.
+  void check_all_visited(const std::string& within = "") const;
   /// The stored keys, sorted (for messages and tests).
   std::vector<std::string> keys() const;
 

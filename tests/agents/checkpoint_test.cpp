@@ -3,6 +3,7 @@
 // evaluations exactly, for every built-in agent and the stateful rules, normalizers, ensembles
 // and learned termination; a checkpoint of another run is refused before anything changes.
 #include "agents/registry.h"
+#include "agents/vlearning.h"
 #include "envs/registry.h"
 #include "envs/termination.h"
 #include "framework/experiment.h"
@@ -11,6 +12,7 @@
 #include "models/state.h"
 
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 #include <filesystem>
 #include <memory>
@@ -178,6 +180,33 @@ TEST(Checkpoint, ACheckpointOfAnotherSeedIsRefused) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("env_seed"), std::string::npos) << e.what();
   }
+}
+
+TEST(Checkpoint, AnAgentSavedAloneOrInARunCheckpointLoadsIntoAFreshAgent) {
+  const Case c{"vlearning", "CartPole-v1", "adaptive"};
+  World trained(c);
+  const std::string run_path = checkpoint_file("agent_in_run");
+  int64_t seen = 0;
+  // Stopped after episode 4: the run checkpoint holds the agent after 4 episodes, as does `alone`.
+  train(*trained.env, *trained.agent, trained.options(run_path, 4).eval_every(0), [&](const EpisodeMetrics&) { return ++seen < 4; });
+  const std::string alone = checkpoint_file("agent_alone");
+  save_agent(*trained.agent, alone);
+  const auto q = [](Agent& agent) {
+    at::Generator g = make_generator(5);
+    return dynamic_cast<VLearningAgent&>(agent).q_values(torch::linspace(-0.1, 0.1, 8).reshape({2, 4}), g);
+  };
+  const torch::Tensor expected = q(*trained.agent);
+  World fresh_only(c);
+  ASSERT_FALSE(torch::equal(q(*fresh_only.agent), expected)) << "training changed nothing: the test would prove nothing";
+  for (const std::string& path : {alone, run_path}) {
+    World fresh(c);
+    load_agent(*fresh.agent, path);
+    EXPECT_TRUE(torch::equal(q(*fresh.agent), expected)) << path;
+    const auto& a = dynamic_cast<VLearningAgent&>(*fresh.agent);
+    EXPECT_EQ(a.replay().size(), dynamic_cast<VLearningAgent&>(*trained.agent).replay().size()) << path;
+  }
+  World other(Case{"dynaq", "CartPole-v1", "adaptive"});
+  EXPECT_THROW(load_agent(*other.agent, alone), std::runtime_error);
 }
 
 TEST(Checkpoint, AnAgentThatCannotCheckpointIsRefusedBeforeAnyStep) {

@@ -535,6 +535,18 @@ TEST_F(ExperimentTest, EvaluationsAreWrittenResumedAndSummarized) {
   const std::string md = summary_markdown(second, {"x"}, "T", "s");
   EXPECT_NE(md.find("greedy return (last evaluation)"), std::string::npos) << md;
   EXPECT_NE(md.find("| 400.8 ±"), std::string::npos) << md;
+  // Per evaluation across seeds: after 2, seeds 0 and 1 average 200.25 and 201.25.
+  const auto rows = aggregate_evaluations(second, {"x"});
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].after_episode, 2);
+  EXPECT_EQ(rows[0].seeds, 2);
+  EXPECT_DOUBLE_EQ(rows[0].ret.mean, 200.75);
+  EXPECT_NEAR(rows[0].ret.ci95, 12.706 * std::sqrt(0.5) / std::sqrt(2.0), 1e-9);
+  EXPECT_DOUBLE_EQ(rows[1].ret.mean, 400.75);
+  EXPECT_EQ(evaluations_aggregate_csv(rows).substr(0, evaluations_aggregate_csv(rows).find('\n')),
+            "strategy,after_episode,seeds,greedy_return_mean,greedy_return_ci95");
+  write_comparison_outputs(second, {"x"}, o.out, "T", "s");
+  EXPECT_TRUE(fs::exists(fs::path(o.out) / "evaluations_aggregate.csv"));
   // Out-of-order or non-finite rows are refused with the line.
   std::ofstream(path) << "after_episode,index,return,length,terminated,truncated\n2,0,1,5,1,0\n2,2,1,5,1,0\n";
   try {
@@ -549,6 +561,7 @@ TEST_F(ExperimentTest, EvaluationsAreWrittenResumedAndSummarized) {
   auto plain = first;
   for (auto& r : plain) r.evaluations.clear();
   EXPECT_EQ(summary_markdown(plain, {"x"}, "T", "s").find("greedy"), std::string::npos);
+  EXPECT_TRUE(aggregate_evaluations(plain, {"x"}).empty());
 }
 
 }  // namespace
