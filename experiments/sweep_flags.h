@@ -77,7 +77,9 @@ struct LoopFlags {
         .eval_episodes(episodes)
         .eval_env_seed(rngs.eval_env_seed)
         .checkpoint_every(checkpoint_every)
-        .checkpoint_path(checkpoint_path);
+        .checkpoint_path(checkpoint_path)
+        // run_comparison removes it once the run's CSVs are on disk.
+        .remove_checkpoint(false);
   }
   /// For the summary's scale line: what evaluation ran (empty when none).
   std::string scale_note() const {

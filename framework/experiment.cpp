@@ -302,7 +302,8 @@ std::vector<EvaluationAggregateRow> aggregate_evaluations(const std::vector<RunR
       for (const auto& [after, s] : sums) per_eval[after].push_back(s.first / static_cast<double>(s.second));
     }
     for (const auto& [after, means] : per_eval) {
-      rows.push_back(EvaluationAggregateRow{strategy, after, static_cast<int64_t>(means.size()), mean_ci(means)});
+      const MeanCi ci = mean_ci(means);
+      rows.push_back(EvaluationAggregateRow{strategy, after, ci.n, ci});
     }
   }
   return rows;
@@ -974,7 +975,8 @@ int run_sweep(const std::vector<std::string>& strategies, int64_t first_seed, in
   }
   int code = report_failures(records);
   const std::string summary = write_comparison_outputs(records, strategies, c.out, options.title, options.scale);
-  spdlog::info("wrote {}/aggregate.csv and {}/summary.md", c.out, c.out);
+  spdlog::info("wrote {}/aggregate.csv and {}/summary.md{}", c.out, c.out,
+               options.comparison.evaluations ? " (and evaluations_aggregate.csv)" : "");
   std::printf("%s", summary.c_str());
   if (!options.plot_script.empty()) {
     run_gnuplot(options.plot_script, c.out);

@@ -143,7 +143,8 @@ void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>
   archive.replace(key, t);
   if (archive.loading()) {
     if (!t.defined() || t.dim() != 2 || t.size(1) != columns || t.scalar_type() != torch::kFloat64) {
-      throw std::runtime_error("checkpoint: " + key + " is not a table of " + std::to_string(columns) + " float64 columns");
+      throw std::runtime_error("checkpoint '" + archive.path() + "': " + key + " is not a table of " +
+                               std::to_string(columns) + " float64 columns");
     }
     unpack(t, rows);
   }
@@ -156,6 +157,7 @@ void visit_loop(StateArchive& archive, LoopState& state, std::string& engine, st
   archive.expect("format", "adaptive-rollout run checkpoint 1");
   archive.expect("env", env_id);
   archive.expect("env_seed", std::to_string(options.env_seed_));
+  archive.expect("max_steps", std::to_string(options.max_steps_));
   archive.expect("evaluation", eval_engine == nullptr || options.eval_every_ == 0
                                    ? std::string("off")
                                    : std::to_string(options.eval_every_) + "x" + std::to_string(options.eval_episodes_) +
@@ -264,6 +266,7 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
   if (options.checkpoint_every_ > 0 && !resuming) {
     // Serialize once into memory now, so a part that cannot checkpoint (a user's uncertainty
     // source) fails before the first step instead of at the first checkpoint, episodes later.
+    // Saving only reads the agent (a serialize() contract); the copy is small before training.
     StateArchive probe;
     probe.object("agent", agent);
   }
@@ -275,6 +278,7 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
   TrainResult& result = state.result;
   std::vector<EpisodeMetrics>& all = result.episodes;
   int64_t& total_steps = state.total_steps;
+  bool stopped = false;  // by on_episode: the run is not complete
   for (int64_t ep = state.next_episode; ep < options.episodes_; ++ep) {
     const auto start = clock::now();
     agent.begin_episode(ep);
@@ -320,11 +324,15 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
       state.next_episode = ep + 1;
       save_checkpoint(state, env, eval_env, agent, options);
     }
-    if (on_episode && !on_episode(m)) break;
+    if (on_episode && !on_episode(m)) {
+      stopped = true;
+      break;
+    }
     if (options.max_steps_ > 0 && total_steps >= options.max_steps_) break;
   }
-  if (!options.checkpoint_path_.empty() && static_cast<int64_t>(result.episodes.size()) == options.episodes_) {
-    // The run is complete: a checkpoint left at the path would be resumed by the next run there.
+  if (!stopped && options.remove_checkpoint_ && !options.checkpoint_path_.empty()) {
+    // The run is complete (all episodes or its step budget): a checkpoint left at the path would
+    // be resumed by the next run there.
     std::error_code ec;
     std::filesystem::remove(options.checkpoint_path_, ec);
   }

@@ -51,12 +51,17 @@ struct LoopOptions {
   /// Where checkpoints go. When this file exists as the run starts, the run resumes from it
   /// (whatever checkpoint_every_ is; logged) and its result equals the uninterrupted run's bit
   /// for bit, wall-clock columns apart (restored episodes keep their recorded wall times and
-  /// are not passed to on_episode again). Removed when the run completes all its episodes.
-  /// The checkpoint must come from this run: agent, env, seeds, evaluation settings, network
+  /// are not passed to on_episode again). The checkpoint must come from this run: agent, env,
+  /// seeds, step budget, evaluation settings, network
   /// shapes, replay capacity, rule and uncertainty labels are checked, hyperparameters such as
   /// learning rates are not (a sweep's config.txt guards its run folders). Empty: no
   /// checkpoints. Default: empty.
   std::string checkpoint_path_;
+  /// Remove checkpoint_path_ when the run completes (all episodes, or the step budget; not when
+  /// on_episode stopped it). A caller that writes the run's results afterwards turns it off and
+  /// removes the file itself once they are on disk (run_comparison does), so a kill between the
+  /// two loses nothing. Default: true.
+  bool remove_checkpoint_ = true;
   LoopOptions& episodes(int64_t v) { episodes_ = v; return *this; }
   LoopOptions& env_seed(uint64_t v) { env_seed_ = v; return *this; }
   LoopOptions& max_steps(int64_t v) { max_steps_ = v; return *this; }
@@ -65,6 +70,7 @@ struct LoopOptions {
   LoopOptions& eval_env_seed(uint64_t v) { eval_env_seed_ = v; return *this; }
   LoopOptions& checkpoint_every(int64_t v) { checkpoint_every_ = v; return *this; }
   LoopOptions& checkpoint_path(std::string v) { checkpoint_path_ = std::move(v); return *this; }
+  LoopOptions& remove_checkpoint(bool v) { remove_checkpoint_ = v; return *this; }
   void validate() const;
 };
 

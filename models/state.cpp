@@ -92,8 +92,13 @@ void StateArchive::save(const std::string& path) const {
   std::string tmp = path + ".tmp.XXXXXX";
   const int fd = ::mkstemp(tmp.data());
   if (fd < 0) throw std::runtime_error("StateArchive: cannot create a temporary file next to '" + path + "'");
-  ::fchmod(fd, 0644);  // mkstemp's 0600 would hide the checkpoint from the group sharing a sweep
+  // mkstemp's 0600 would hide the checkpoint from the group sharing a sweep.
+  const bool chmodded = ::fchmod(fd, 0644) == 0;
   ::close(fd);
+  if (!chmodded) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error("StateArchive: cannot set the permissions of a temporary file next to '" + path + "'");
+  }
   try {
     torch::save(tensors, tmp);
     // The rename below must not expose a file whose data is still in the page cache only.

@@ -41,6 +41,8 @@ class StateArchive {
   void save(const std::string& path) const;
 
   Mode mode() const { return mode_; }
+  /// The file a read archive came from (empty for one being saved), for messages.
+  const std::string& path() const { return path_; }
   /// Switches a read archive between kVerify and kLoad (and clears what was visited).
   void set_mode(Mode mode);
   bool saving() const { return mode_ == Mode::kSave; }

@@ -239,6 +239,17 @@ TEST(Checkpoint, AnAgentThatCannotCheckpointIsRefusedBeforeAnyStep) {
   EXPECT_EQ(partly.observed, 0);
 }
 
+TEST(Checkpoint, AStepBudgetCompletesTheRunAndRemovesItsCheckpointUnlessTheCallerKeepsIt) {
+  const Case c{"dynaq", "CartPole-v1", "none"};
+  for (const bool remove : {true, false}) {
+    const std::string path = checkpoint_file(remove ? "budget_removed" : "budget_kept");
+    World w(c);
+    const auto eps = train(*w.env, *w.agent, w.options(path, 1).eval_every(0).max_steps(40).remove_checkpoint(remove));
+    ASSERT_LT(eps.size(), static_cast<size_t>(kEpisodes)) << "the budget must end the run early for this test";
+    EXPECT_EQ(fs::exists(path), !remove);
+  }
+}
+
 TEST(Checkpoint, NoCheckpointIsWrittenAfterTheLastEpisode) {
   const Case c{"dynaq", "CartPole-v1", "none"};
   const std::string path = checkpoint_file("last");
