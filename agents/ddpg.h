@@ -75,6 +75,7 @@ class DdpgAgent final : public Agent {
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
   bool can_checkpoint() const override { return true; }
+  ModelAccess model_access() const override { return {&models_, rollout_.get(), &replay_, config_.gamma}; }
   void serialize(StateArchive& archive) override;
 
   /// The actor's action without noise: states [B, D] -> actions [B, A] inside the bounds.

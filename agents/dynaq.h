@@ -75,6 +75,7 @@ class DynaQAgent final : public Agent {
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
   bool can_checkpoint() const override { return true; }
+  ModelAccess model_access() const override { return {&models_, rollout_.get(), &replay_, config_.gamma}; }
   void serialize(StateArchive& archive) override;
 
   /// Q(s, .) of the online network without dropout (the members' mean for an ensemble):

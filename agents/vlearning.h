@@ -101,6 +101,7 @@ class VLearningAgent final : public Agent {
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
   bool can_checkpoint() const override { return true; }
+  ModelAccess model_access() const override { return {&models_, rollout_.get(), &replay_, config_.gamma}; }
   void serialize(StateArchive& archive) override;
 
   /// Q(s, a) for all actions: states [B, D] -> [B, n_actions]. No grad. MC samples of f and V

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace ar {
 namespace {
@@ -103,6 +105,34 @@ Eigen::VectorXf Acrobot::observe() const {
   return o;
 }
 
+namespace {
+// The angle an observed (cos, sin) pair shows; the pair must lie on the unit circle up to float32
+// rounding (a model's prediction off the circle is not an observation).
+double observed_angle(const std::string& env, float c, float s, const char* name) {
+  const double r2 = static_cast<double>(c) * c + static_cast<double>(s) * s;
+  if (!std::isfinite(r2) || std::abs(r2 - 1.0) > 1e-4) {
+    throw std::invalid_argument(env + ": state_from_observation got (cos, sin) of " + name + " = (" + std::to_string(c) +
+                                ", " + std::to_string(s) + "); expected a point on the unit circle");
+  }
+  return std::atan2(static_cast<double>(s), static_cast<double>(c));
+}
+
+void check_observation(const Env& env, const Eigen::VectorXf& o) {
+  if (o.size() != env.observation_space().dim) {
+    throw std::invalid_argument(env.id() + ": state_from_observation got an observation of " + std::to_string(o.size()) +
+                                " values; expected " + std::to_string(env.observation_space().dim));
+  }
+  if (!o.allFinite()) throw std::invalid_argument(env.id() + ": state_from_observation got a non-finite value");
+}
+}  // namespace
+
+Eigen::VectorXd Acrobot::state_from_observation(const Eigen::VectorXf& o) const {
+  check_observation(*this, o);
+  Eigen::VectorXd s(4);
+  s << observed_angle(id(), o[0], o[1], "theta1"), observed_angle(id(), o[2], o[3], "theta2"), o[4], o[5];
+  return s;
+}
+
 Eigen::VectorXf Acrobot::do_reset() {
   // Gymnasium stores the start state as float32 (`.astype(np.float32)`).
   for (int i = 0; i < 4; ++i) state_[i] = static_cast<double>(static_cast<float>(uniform(rng_, -0.1, 0.1)));
@@ -190,6 +220,13 @@ Pendulum::Pendulum() {
 Eigen::VectorXf Pendulum::observe() const {
   return Eigen::Vector3f(static_cast<float>(std::cos(state_[0])), static_cast<float>(std::sin(state_[0])),
                          static_cast<float>(state_[1]));
+}
+
+Eigen::VectorXd Pendulum::state_from_observation(const Eigen::VectorXf& o) const {
+  check_observation(*this, o);
+  Eigen::VectorXd s(2);
+  s << observed_angle(id(), o[0], o[1], "theta"), o[2];
+  return s;
 }
 
 Eigen::VectorXf Pendulum::do_reset() {

@@ -35,6 +35,8 @@ class Acrobot final : public Env {
   int64_t max_episode_steps() const override { return 500; }
   std::vector<std::string> state_names() const override { return {"theta1", "theta2", "dtheta1", "dtheta2"}; }
   Eigen::VectorXd state() const override { return state_; }
+  /// Angles by atan2(sin, cos).
+  Eigen::VectorXd state_from_observation(const Eigen::VectorXf& observation) const override;
 
  protected:
   Eigen::VectorXf do_reset() override;
@@ -103,6 +105,8 @@ class Pendulum final : public Env {
   int64_t max_episode_steps() const override { return 200; }
   std::vector<std::string> state_names() const override { return {"theta", "theta_dot"}; }
   Eigen::VectorXd state() const override { return state_; }
+  /// Angles by atan2(sin, cos).
+  Eigen::VectorXd state_from_observation(const Eigen::VectorXf& observation) const override;
 
  protected:
   Eigen::VectorXf do_reset() override;

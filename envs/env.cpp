@@ -90,6 +90,16 @@ Eigen::VectorXf Env::reset_to_state(const Eigen::VectorXd& state) {
   return obs;
 }
 
+Eigen::VectorXd Env::state_from_observation(const Eigen::VectorXf& observation) const {
+  if (observation.size() != observation_space().dim || observation.size() != state_dim()) {
+    throw std::invalid_argument(id() + ": state_from_observation got an observation of " +
+                                std::to_string(observation.size()) + " values; expected " +
+                                std::to_string(observation_space().dim) + " (and an env whose observation is its state)");
+  }
+  if (!observation.allFinite()) throw std::invalid_argument(id() + ": state_from_observation got a non-finite value");
+  return observation.cast<double>();
+}
+
 void Env::check_action(const Action& action) const {
   const ActionSpace& space = action_space();
   if (space.is_discrete()) {

@@ -117,6 +117,12 @@ class Env {
 
   /// The internal double state [state_dim].
   virtual Eigen::VectorXd state() const = 0;
+  /// The internal state an observation [obs_dim] shows, for reset_to_state from replay data
+  /// (ground-truth rollouts from a model's start states). Default: the observation itself, for
+  /// envs whose observation is their state; envs that observe angles as (cos, sin) recover them
+  /// with atan2 (exact up to float32 rounding). Throws std::invalid_argument on a wrong size or a
+  /// value no state shows.
+  virtual Eigen::VectorXd state_from_observation(const Eigen::VectorXf& observation) const;
   /// Steps taken in the current episode.
   int64_t elapsed_steps() const { return elapsed_; }
   /// True between the end of an episode and the next reset.

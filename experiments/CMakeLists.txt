@@ -11,7 +11,7 @@ ar_add_main(fit_models fit_models.cpp)
 # The default gnuplot scripts live next to the executables' tree, not in the sources: the mains
 # look for <exe dir>/../share/adaptive_rollout/<script> (ar::executable_data_file), which is
 # build/share/... here and share/... under an installed prefix.
-foreach(script plot_paper_cartpole.gp plot_returns.gp)
+foreach(script plot_paper_cartpole.gp plot_returns.gp plot_calibration.gp)
   configure_file(${script} ${PROJECT_BINARY_DIR}/share/adaptive_rollout/${script} COPYONLY)
 endforeach()
 
@@ -28,6 +28,9 @@ add_library(ar::compare_agents ALIAS ar_compare_agents)
 ar_add_main(compare_agents compare_agents.cpp)
 target_link_libraries(compare_agents PRIVATE ar_compare_agents)
 
+# Ground-truth calibration of a model-based agent's uncertainty (docs/calibration.md).
+ar_add_main(calibrate_rollout calibrate_rollout.cpp)
+
 # Speed of V-learning on the peer's workload (docs/performance.md).
 ar_add_main(bench_vlearning bench_vlearning.cpp)
 
@@ -41,6 +44,6 @@ target_link_libraries(bench_micro PRIVATE benchmark::benchmark)
 if(AR_INSTALL)
 install(TARGETS ar_compare_agents EXPORT adaptive_rolloutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(FILES compare_agents_main.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout/experiments)
-install(TARGETS paper_cartpole compare_agents fit_models env_replay bench_vlearning RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES plot_paper_cartpole.gp plot_returns.gp DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptive_rollout)
+install(TARGETS paper_cartpole compare_agents calibrate_rollout fit_models env_replay bench_vlearning RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES plot_paper_cartpole.gp plot_returns.gp plot_calibration.gp DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptive_rollout)
 endif()

@@ -1,6 +1,7 @@
 # ar::framework — what every agent shares: replay, seeding, runtime settings (and, from the
 # rollout issue on, the rollout component and the training loop). Depends on envs and models.
 add_library(ar_framework STATIC
+  calibration.cpp
   experiment.cpp
   horizon_rules.cpp
   io.cpp

@@ -15,6 +15,21 @@
 namespace ar {
 
 class StateArchive;
+class ReplayBuffer;
+class Rollout;
+struct RolloutModels;
+
+/// What analyses read of a model-based agent (framework/calibration.h): its rollout callbacks
+/// (policy, models, value samples, termination), its rollout (K, rule, normalizer), its replay
+/// and its discount. Pointers into the agent, valid while it lives; all null for an agent
+/// without models.
+struct ModelAccess {
+  const RolloutModels* models = nullptr;
+  const Rollout* rollout = nullptr;
+  const ReplayBuffer* replay = nullptr;
+  double gamma = 0.0;
+  bool available() const { return models != nullptr && rollout != nullptr && replay != nullptr; }
+};
 
 /// One real environment transition, as the loop hands it to the agent.
 struct Transition {
@@ -64,6 +79,10 @@ class Agent {
     (void)observation;
     throw std::logic_error("agent '" + name() + "' has no greedy policy (Agent::act_greedy); expected evaluation off");
   }
+  /// The agent's models and rollout for analyses. Default: none (ModelAccess::available() false).
+  /// Calling the callbacks draws from the agent's own generators: analyse a copy (load_agent
+  /// into a second agent), not an agent that is still training.
+  virtual ModelAccess model_access() const { return {}; }
   /// Whether serialize is implemented (checkpoints need it).
   virtual bool can_checkpoint() const { return false; }
   /// Checkpoint state (models/state.h): everything the agent needs to continue exactly as if it

@@ -42,6 +42,25 @@ void LoopOptions::validate() const {
   if (checkpoint_every_ > 0 && checkpoint_path_.empty()) {
     throw std::invalid_argument("LoopOptions: checkpoint_every = " + std::to_string(checkpoint_every_) + " needs a checkpoint_path; expected one, or checkpoint_every 0");
   }
+  for (size_t i = 0; i < snapshot_episodes_.size(); ++i) {
+    const int64_t n = snapshot_episodes_[i];
+    if (n < 1 || n > episodes_) {
+      throw std::invalid_argument("LoopOptions: snapshot episode " + std::to_string(n) + " is invalid; expected a value in [1, " +
+                                  std::to_string(episodes_) + "] (the episodes)");
+    }
+    for (size_t j = 0; j < i; ++j) {
+      if (snapshot_episodes_[j] == n) {
+        throw std::invalid_argument("LoopOptions: snapshot episode " + std::to_string(n) + " is given twice; expected each once");
+      }
+    }
+  }
+  if (!snapshot_episodes_.empty() && snapshot_dir_.empty()) {
+    throw std::invalid_argument("LoopOptions: snapshot episodes need a snapshot_dir; expected one, or no snapshots");
+  }
+}
+
+std::string snapshot_path(const std::string& dir, int64_t episodes) {
+  return (std::filesystem::path(dir) / ("agent_ep" + std::to_string(episodes) + ".pt")).string();
 }
 
 namespace {
@@ -259,11 +278,14 @@ namespace {
 TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options, const EpisodeCallback& on_episode) {
   using clock = std::chrono::steady_clock;
   const bool resuming = has_checkpoint(options);
+  if (!options.snapshot_episodes_.empty() && !agent.can_checkpoint()) {
+    throw std::invalid_argument("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize); expected no agent snapshots");
+  }
   if ((options.checkpoint_every_ > 0 || resuming) && !agent.can_checkpoint()) {
     throw std::invalid_argument("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize); expected --checkpoint-every 0" +
                                 (resuming ? " and no checkpoint at '" + options.checkpoint_path_ + "'" : std::string()));
   }
-  if (options.checkpoint_every_ > 0 && !resuming) {
+  if ((options.checkpoint_every_ > 0 || !options.snapshot_episodes_.empty()) && !resuming) {
     // Serialize once into memory now, so a part that cannot checkpoint (a user's uncertainty
     // source) fails before the first step instead of at the first checkpoint, episodes later.
     // Saving only reads the agent (a serialize() contract); the copy is small before training.
@@ -318,6 +340,9 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     all.push_back(m);
     if (eval_env != nullptr && options.eval_every_ > 0 && (ep + 1) % options.eval_every_ == 0) {
       evaluate(*eval_env, agent, options, ep + 1, result.evaluations.empty(), result.evaluations);
+    }
+    for (const int64_t n : options.snapshot_episodes_) {
+      if (n == ep + 1) save_agent(agent, snapshot_path(options.snapshot_dir_, n));
     }
     if (options.checkpoint_every_ > 0 && (ep + 1) % options.checkpoint_every_ == 0 && ep + 1 < options.episodes_ &&
         !(options.max_steps_ > 0 && total_steps >= options.max_steps_)) {

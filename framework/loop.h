@@ -62,7 +62,20 @@ struct LoopOptions {
   /// removes the file itself once they are on disk (run_comparison does), so a kill between the
   /// two loses nothing. Default: true.
   bool remove_checkpoint_ = true;
+  /// Agent snapshots: after each of these episode counts (1: after the first episode) the agent
+  /// alone (save_agent) is written to snapshot_path(snapshot_dir_, n), before that episode's
+  /// checkpoint, so a kill loses a snapshot only together with the episode it follows (the
+  /// resumed run writes it again, identical). A run stopped early (step budget, on_episode)
+  /// writes none after it. Each in [1, episodes_], no repeats. Default: none.
+  std::vector<int64_t> snapshot_episodes_;
+  /// Folder of the snapshots (created when missing). Default: empty (needed with snapshots).
+  std::string snapshot_dir_;
   LoopOptions& episodes(int64_t v) { episodes_ = v; return *this; }
+  LoopOptions& snapshots(std::vector<int64_t> v, std::string dir) {
+    snapshot_episodes_ = std::move(v);
+    snapshot_dir_ = std::move(dir);
+    return *this;
+  }
   LoopOptions& env_seed(uint64_t v) { env_seed_ = v; return *this; }
   LoopOptions& max_steps(int64_t v) { max_steps_ = v; return *this; }
   LoopOptions& eval_every(int64_t v) { eval_every_ = v; return *this; }
@@ -73,6 +86,10 @@ struct LoopOptions {
   LoopOptions& remove_checkpoint(bool v) { remove_checkpoint_ = v; return *this; }
   void validate() const;
 };
+
+/// `<dir>/agent_ep<episodes>.pt`: the agent snapshot after `episodes` episodes
+/// (LoopOptions::snapshot_episodes_), readable with load_agent.
+std::string snapshot_path(const std::string& dir, int64_t episodes);
 
 /// Called after every episode; return false to stop training early.
 using EpisodeCallback = std::function<bool(const EpisodeMetrics&)>;

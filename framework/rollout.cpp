@@ -328,7 +328,7 @@ void Rollout::on_env_step(int64_t env_step, const ReplayBuffer& replay, const Ro
 }
 
 RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tensor& active, const RolloutModels& models,
-                           at::Generator& gen) {
+                           at::Generator& gen, const RolloutObserver& observer) {
   torch::NoGradGuard no_grad;
   models.validate();
   if (start_states.dim() != 2 || start_states.scalar_type() != torch::kFloat32 ||
@@ -448,6 +448,7 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
         throw std::logic_error(os.str());
       }
       const torch::Tensor stored_c = stored.defined() ? stored.contiguous() : stored;
+      if (observer) observer(RolloutStepView{t, idx, s_t, a_t, out, mu, mv.var, stats.value_var, stop, term});
       if (expand) {
         x_reward[t].index_copy_(0, idx, r_t.to(torch::kFloat32));
         record_expansion(t + 1, out, idx);

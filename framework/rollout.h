@@ -327,6 +327,23 @@ struct RolloutResult {
   int64_t size() const { return states.defined() ? states.size(0) : 0; }
 };
 
+/// What Rollout::run shows an observer at one step t, for the n rows still active. The tensors
+/// are the rollout's own (read them, do not modify them).
+struct RolloutStepView {
+  int64_t step = 0;         ///< t, from 0
+  torch::Tensor rows;       ///< [n] int64: the start row of each active row
+  torch::Tensor states;     ///< [n, D] s_t, the mean state the policy acted on
+  torch::Tensor actions;    ///< [n] int64 or [n, A] float: a_t as the policy returned it
+  torch::Tensor particles;  ///< [K, n, D] the K particles after the step (before resampling)
+  torch::Tensor mean;       ///< [n, D] their mean s_{t+1}
+  torch::Tensor var;        ///< [n, D] their unbiased variance (f's, whatever the normalizer)
+  torch::Tensor value_var;  ///< [n] variance of the K value samples at s_{t+1}, or undefined
+  torch::Tensor stop;       ///< [n] bool: the rule stopped the row before keeping this step
+  torch::Tensor terminal;   ///< [n] bool: s_{t+1} is a predicted terminal state
+};
+/// Called by Rollout::run after every step's stop test (analyses such as framework/calibration.h).
+using RolloutObserver = std::function<void(const RolloutStepView&)>;
+
 /// The rollout component: a horizon rule, a variance normalizer and options. One per agent.
 class Rollout {
  public:
@@ -341,9 +358,10 @@ class Rollout {
   /// Masks: one per particle, shared by the B start states (see docs/architecture.md).
   /// Particle noise is drawn for all B rows at every step, so a row's trajectory does not
   /// depend on when the other rows stop. Runs under NoGradGuard. Not const: rules may keep
-  /// state (running thresholds, accumulated budgets).
+  /// state (running thresholds, accumulated budgets). `observer`, when set, sees every step
+  /// (RolloutStepView); it draws nothing and changes nothing.
   RolloutResult run(const torch::Tensor& start_states, const torch::Tensor& active, const RolloutModels& models,
-                    at::Generator& gen);
+                    at::Generator& gen, const RolloutObserver& observer = {});
 
   /// The agent calls it after each env step: the rule's on_env_step, and the normalizer's
   /// refresh when the rule reads the normalizer or errors are recorded.

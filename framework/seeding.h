@@ -20,6 +20,7 @@ enum class RngStream : uint64_t {
   kReplay = 5,       ///< minibatch and normalizer-sample indices
   kEvalEnv = 6,      ///< resets of the evaluation env (greedy episodes)
   kEvaluation = 7,   ///< an agent's draws while acting greedily (MC-dropout samples of its Q)
+  kAnalysis = 8,     ///< analyses of agent snapshots (framework/calibration.h: start states, particles, bootstrap)
 };
 
 /// A 64-bit seed for `stream` from the experiment `seed`: splitmix64 over (seed, stream), so

@@ -15,7 +15,7 @@ ar_add_test(models_tests
 ar_add_test(framework_tests
   SOURCES framework/experiment_test.cpp framework/horizon_rules_test.cpp framework/io_test.cpp
           framework/labels_test.cpp framework/loop_test.cpp framework/particles_test.cpp framework/replay_test.cpp
-          framework/rollout_test.cpp framework/seeding_test.cpp
+          framework/rollout_test.cpp framework/seeding_test.cpp framework/calibration_test.cpp
   LIBS ar::framework)
 ar_add_test(agents_tests
   SOURCES agents/agent_util_test.cpp agents/checkpoint_test.cpp agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
@@ -63,6 +63,10 @@ if(AR_BUILD_EXPERIMENTS)
     COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:compare_agents> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/compare_agents_smoke
             -P ${CMAKE_CURRENT_SOURCE_DIR}/experiments/compare_agents_smoke.cmake)
   set_tests_properties(compare_agents.smoke PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
+  add_test(NAME calibrate_rollout.smoke
+    COMMAND ${CMAKE_COMMAND} -DMAIN=$<TARGET_FILE:calibrate_rollout> -DOUT=${CMAKE_CURRENT_BINARY_DIR}/calibrate_rollout_smoke
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/experiments/calibrate_rollout_smoke.cmake)
+  set_tests_properties(calibrate_rollout.smoke PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1" LABELS slow)
 endif()
 
 # The reliability table (hostile inputs, divergence, concurrent invocations, resume hygiene)

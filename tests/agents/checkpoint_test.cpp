@@ -18,6 +18,8 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace ar {
 namespace {
@@ -207,6 +209,50 @@ TEST(Checkpoint, AnAgentSavedAloneOrInARunCheckpointLoadsIntoAFreshAgent) {
   }
   World other(Case{"dynaq", "CartPole-v1", "adaptive"});
   EXPECT_THROW(load_agent(*other.agent, alone), std::runtime_error);
+}
+
+TEST(Checkpoint, SnapshotsHoldTheAgentAfterTheirEpisodesAndSurviveAResume) {
+  const Case c{"vlearning", "CartPole-v1", "adaptive"};
+  const fs::path dir = fs::path(checkpoint_file("snapshots")).parent_path() / "snapshots";
+  fs::remove_all(dir);
+  const auto q = [](Agent& agent) {
+    at::Generator g = make_generator(5);
+    return dynamic_cast<VLearningAgent&>(agent).q_values(torch::linspace(-0.1, 0.1, 8).reshape({2, 4}), g);
+  };
+  // The reference: the agent's Q values after episodes 2 and 5 of an uninterrupted run.
+  World whole(c);
+  std::vector<torch::Tensor> expected;
+  int64_t seen = 0;
+  train(*whole.env, *whole.agent, whole.options("", 0).eval_every(0), [&](const EpisodeMetrics&) {
+    ++seen;
+    if (seen == 2 || seen == 5) expected.push_back(q(*whole.agent));
+    return true;
+  });
+  ASSERT_EQ(expected.size(), 2u);
+  ASSERT_FALSE(torch::equal(expected[0], expected[1])) << "episodes 3-5 changed nothing: the test would prove nothing";
+
+  // Snapshots after 2 and 5, the run stopped after episode 3 (its checkpoint after 2) and resumed.
+  const std::string ckpt = checkpoint_file("snapshot_run");
+  {
+    World first(c);
+    int64_t n = 0;
+    train(*first.env, *first.agent, first.options(ckpt, 2).eval_every(0).snapshots({2, 5}, dir.string()),
+          [&](const EpisodeMetrics&) { return ++n < 3; });
+  }
+  EXPECT_TRUE(fs::exists(snapshot_path(dir.string(), 2)));
+  EXPECT_FALSE(fs::exists(snapshot_path(dir.string(), 5)));
+  World second(c);
+  train(*second.env, *second.agent, second.options(ckpt, 2).eval_every(0).snapshots({2, 5}, dir.string()));
+  for (const auto& [episode, q_expected] : {std::pair{2, expected[0]}, std::pair{5, expected[1]}}) {
+    World fresh(c);
+    load_agent(*fresh.agent, snapshot_path(dir.string(), episode));
+    EXPECT_TRUE(torch::equal(q(*fresh.agent), q_expected)) << "snapshot after episode " << episode;
+  }
+
+  EXPECT_THROW(LoopOptions().episodes(4).snapshots({0}, "d").validate(), std::invalid_argument);
+  EXPECT_THROW(LoopOptions().episodes(4).snapshots({5}, "d").validate(), std::invalid_argument);
+  EXPECT_THROW(LoopOptions().episodes(4).snapshots({2, 2}, "d").validate(), std::invalid_argument);
+  EXPECT_THROW(LoopOptions().episodes(4).snapshots({2}, "").validate(), std::invalid_argument);
 }
 
 TEST(Checkpoint, AnAgentThatCannotCheckpointIsRefusedBeforeAnyStep) {

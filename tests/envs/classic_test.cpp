@@ -8,6 +8,9 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <limits>
+#include <memory>
+#include <string>
 
 namespace ar {
 namespace {
@@ -208,6 +211,38 @@ TEST(Acrobot, TruncatesAt500WithoutTorque) {
 }
 
 // --- Batched termination -----------------------------------------------------------------------
+
+// --- Observations back to states (ground-truth replays from replay data) ------------------------
+
+TEST(StateFromObservation, RecoversEveryEnvsStateSoAResetThereContinuesTheSameTrajectory) {
+  for (const std::string id : {"CartPole-v1", "Acrobot-v1", "Pendulum-v1", "MountainCar-v0"}) {
+    std::unique_ptr<Env> env = make_env(id), twin = make_env(id);
+    Eigen::VectorXf obs = env->reset(7);
+    // Alternating pushes keep CartPole's pole up for the 8 steps.
+    const auto a = [&](int i) {
+      return env->action_space().is_discrete() ? Action::discrete(i % 2 == 0 ? env->action_space().n - 1 : 0)
+                                               : Action::continuous(Eigen::VectorXd::Constant(1, i % 2 == 0 ? 1.5 : -1.5));
+    };
+    for (int i = 0; i < 5; ++i) obs = env->step(a(i)).observation;
+    const Eigen::VectorXd s = env->state_from_observation(obs);
+    // Float32 observations carry the state to about 1e-7 relative; the angles come back through atan2.
+    EXPECT_LT((s - env->state()).cwiseAbs().maxCoeff(), 1e-5) << id;
+    EXPECT_LT((twin->reset_to_state(s) - obs).cwiseAbs().maxCoeff(), 1e-6) << id;
+    for (int i = 0; i < 3; ++i) {
+      const StepResult x = env->step(a(i)), y = twin->step(a(i));
+      EXPECT_LT((x.observation - y.observation).cwiseAbs().maxCoeff(), 1e-4) << id << " step " << i;
+    }
+    EXPECT_THROW(env->state_from_observation(Eigen::VectorXf::Zero(obs.size() + 1)), std::invalid_argument) << id;
+    Eigen::VectorXf bad = obs;
+    bad[0] = std::numeric_limits<float>::quiet_NaN();
+    EXPECT_THROW(env->state_from_observation(bad), std::invalid_argument) << id;
+  }
+  // A (cos, sin) pair off the unit circle is no observation.
+  EXPECT_THROW(make_env("Pendulum-v1")->state_from_observation(Eigen::Vector3f(0.5f, 0.5f, 0.f)), std::invalid_argument);
+  EXPECT_THROW(make_env("Acrobot-v1")->state_from_observation((Eigen::VectorXf(6) << 1, 0, 2, 0, 0, 0).finished()),
+               std::invalid_argument);
+  EXPECT_NEAR(make_env("Pendulum-v1")->state_from_observation(Eigen::Vector3f(-1.f, 0.f, 0.25f))[0], kPi, 1e-6);
+}
 
 TEST(ClassicTerminal, AcrobotBatchedAgreesWithTheScalarTestAwayFromTheBoundary) {
   // Observations from random angles; the batched test works on float32 cos/sin, the scalar one

@@ -282,6 +282,35 @@ TEST(Rollout, SameGeneratorSeedGivesIdenticalResults) {
   EXPECT_TRUE(torch::equal(a.model_error.nan_to_num(-1), b.model_error.nan_to_num(-1)));
 }
 
+TEST(Rollout, AnObserverSeesEveryStepOfTheActiveRowsAndChangesNothing) {
+  // Levels 1.5 and 3.5: the test fires at t = 1 and t = 3 (variance t + 1 > level).
+  const int64_t k = 5;
+  LinearVarianceWorld w1{k, {}}, w2{k, {}};
+  Rollout rollout(adaptive("none", k));
+  at::Generator g1 = make_generator(3), g2 = make_generator(3);
+  const RolloutResult plain = rollout.run(starts({1.5f, 3.5f}), {}, w1.models(), g1);
+  std::vector<RolloutStepView> seen;
+  const RolloutResult observed = rollout.run(starts({1.5f, 3.5f}), {}, w2.models(), g2,
+                                             [&](const RolloutStepView& v) { seen.push_back(v); });
+  EXPECT_TRUE(torch::equal(plain.next_states, observed.next_states));
+  EXPECT_TRUE(torch::equal(plain.horizon, observed.horizon));
+  EXPECT_TRUE(torch::equal(g1.get_state(), g2.get_state())) << "the observer drew from the generator";
+  ASSERT_EQ(seen.size(), 4u);  // t = 0, 1 for both rows; t = 2, 3 for row 1 only
+  const std::vector<std::vector<int64_t>> rows = {{0, 1}, {0, 1}, {1}, {1}};
+  for (size_t t = 0; t < seen.size(); ++t) {
+    const RolloutStepView& v = seen[t];
+    EXPECT_EQ(v.step, static_cast<int64_t>(t));
+    EXPECT_TRUE(torch::equal(v.rows, torch::tensor(rows[t], torch::kLong))) << t;
+    const auto n = static_cast<int64_t>(rows[t].size());
+    EXPECT_EQ(v.particles.sizes(), (std::vector<int64_t>{k, n, 3}));
+    EXPECT_EQ(v.mean.sizes(), (std::vector<int64_t>{n, 3}));
+    // The closed form: x's variance over the particles is t + 1, the value variance the level.
+    EXPECT_NEAR(v.var[0][1].item<float>(), static_cast<float>(t + 1), 1e-4) << t;
+    EXPECT_NEAR(v.value_var[n - 1].item<float>(), 3.5f, 1e-4) << t;
+    EXPECT_EQ(v.stop[0].item<bool>(), (rows[t][0] == 0 && t == 1) || (rows[t][0] == 1 && t == 3)) << t;
+  }
+}
+
 TEST(Rollout, ParticlesSpreadWithDropoutAndStayTogetherWithout) {
   RealWorld w(6);
   at::Generator g = make_generator(1);
