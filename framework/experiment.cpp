@@ -662,18 +662,20 @@ std::optional<Shard> shard_from_slurm(const char* task_id, const char* task_min,
   const auto text = [](const char* v) { return std::string(v ? v : "(unset)"); };
   const std::string all = "SLURM_ARRAY_TASK_ID = " + text(task_id) + ", _MIN = " + text(task_min) + ", _MAX = " +
                           text(task_max) + ", _COUNT = " + text(task_count);
-  const auto id = parse_count(task_id);
-  const auto lo = task_min ? parse_count(task_min) : std::nullopt, hi = task_max ? parse_count(task_max) : std::nullopt;
-  const auto n = task_count ? parse_count(task_count) : std::nullopt;
-  if (!id || !lo || !hi || !n) {
-    throw std::invalid_argument(all + " give no shard; expected the four integers of a job array (or pass --shard I/N)");
-  }
+  // One integer per variable, or the error (plain integers: GCC 12 misreads checked optionals
+  // here as possibly uninitialized).
+  const auto count = [&](const char* v) {
+    const std::optional<int64_t> c = v ? parse_count(v) : std::nullopt;
+    if (!c) throw std::invalid_argument(all + " give no shard; expected the four integers of a job array (or pass --shard I/N)");
+    return c.value();
+  };
+  const int64_t id = count(task_id), lo = count(task_min), hi = count(task_max), n = count(task_count);
   // Ids MIN..MAX one apart: otherwise (a step, --array=0-62:2, or a list) ID - MIN is no index.
-  if (*hi < *lo || *hi - *lo + 1 != *n || *id < *lo || *id > *hi) {
+  if (hi < lo || hi - lo + 1 != n || id < lo || id > hi) {
     throw std::invalid_argument(all + " is not an array of consecutive ids (MAX - MIN + 1 = COUNT, MIN <= ID <= MAX); "
                                 "expected --array=A-B without a step, or --shard I/N");
   }
-  Shard s{*id - *lo, *n};
+  Shard s{id - lo, n};
   s.validate();
   return s;
 }

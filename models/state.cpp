@@ -75,6 +75,46 @@ StateArchive StateArchive::read(const std::string& path) {
   return a;
 }
 
+void save_atomic(const std::string& path, const std::function<void(const std::string& tmp)>& write, const std::string& who) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  std::error_code ec;
+  if (!parent.empty() && !std::filesystem::is_directory(parent, ec)) {
+    std::filesystem::create_directories(parent, ec);
+    if (ec) throw std::runtime_error(who + ": cannot create the folder of '" + path + "': " + ec.message());
+  }
+  std::string tmp = path + ".tmp.XXXXXX";
+  const int fd = ::mkstemp(tmp.data());
+  if (fd < 0) throw std::runtime_error(who + ": cannot create a temporary file next to '" + path + "'");
+  // mkstemp's 0600 would hide the file from the group sharing a sweep.
+  const bool chmodded = ::fchmod(fd, 0644) == 0;
+  ::close(fd);
+  if (!chmodded) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error(who + ": cannot set the permissions of a temporary file next to '" + path + "'");
+  }
+  try {
+    write(tmp);
+    // The rename below must not expose a file whose data is still in the page cache only.
+    const int wfd = ::open(tmp.c_str(), O_RDONLY);
+    const bool synced = wfd >= 0 && ::fsync(wfd) == 0;
+    if (wfd >= 0) ::close(wfd);
+    if (!synced) throw std::runtime_error("fsync failed");
+  } catch (const std::exception& e) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error(who + ": cannot write '" + path + "': " + e.what());
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw std::runtime_error(who + ": cannot rename the temporary file onto '" + path + "'");
+  }
+  // The rename itself reaches the disk with the folder's entry.
+  const int dfd = ::open(parent.empty() ? "." : parent.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
 void StateArchive::save(const std::string& path) const {
   std::string names = std::string(kFormat) + "\n";
   std::vector<torch::Tensor> tensors{torch::Tensor()};
@@ -83,43 +123,7 @@ void StateArchive::save(const std::string& path) const {
     tensors.push_back(t);
   }
   tensors[0] = bytes_tensor(names);
-  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
-  std::error_code ec;
-  if (!parent.empty() && !std::filesystem::is_directory(parent, ec)) {
-    std::filesystem::create_directories(parent, ec);
-    if (ec) throw std::runtime_error("StateArchive: cannot create the folder of '" + path + "': " + ec.message());
-  }
-  std::string tmp = path + ".tmp.XXXXXX";
-  const int fd = ::mkstemp(tmp.data());
-  if (fd < 0) throw std::runtime_error("StateArchive: cannot create a temporary file next to '" + path + "'");
-  // mkstemp's 0600 would hide the checkpoint from the group sharing a sweep.
-  const bool chmodded = ::fchmod(fd, 0644) == 0;
-  ::close(fd);
-  if (!chmodded) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("StateArchive: cannot set the permissions of a temporary file next to '" + path + "'");
-  }
-  try {
-    torch::save(tensors, tmp);
-    // The rename below must not expose a file whose data is still in the page cache only.
-    const int wfd = ::open(tmp.c_str(), O_RDONLY);
-    const bool synced = wfd >= 0 && ::fsync(wfd) == 0;
-    if (wfd >= 0) ::close(wfd);
-    if (!synced) throw std::runtime_error("fsync failed");
-  } catch (const std::exception& e) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("StateArchive: cannot write '" + path + "': " + e.what());
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("StateArchive: cannot rename the temporary file onto '" + path + "'");
-  }
-  // The rename itself reaches the disk with the folder's entry.
-  const int dfd = ::open(parent.empty() ? "." : parent.c_str(), O_RDONLY | O_DIRECTORY);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
+  save_atomic(path, [&](const std::string& tmp) { torch::save(tensors, tmp); }, "StateArchive");
 }
 
 void StateArchive::set_mode(Mode mode) {

@@ -15,12 +15,19 @@
 #include <torch/types.h>
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <set>
 #include <string>
 #include <vector>
 
 namespace ar {
+
+/// Writes a file atomically: `write(tmp)` fills a temporary file next to `path` (created 0644,
+/// and the folder too when missing), which is fsynced, renamed onto `path`, and the folder
+/// fsynced, so `path` holds either its old content or the whole new one. On any failure the
+/// temporary is removed and std::runtime_error "<who>: cannot ... '<path>' ..." is thrown.
+void save_atomic(const std::string& path, const std::function<void(const std::string& tmp)>& write, const std::string& who);
 
 /// Named tensors and scalars visited by serialize() functions (see the file comment).
 class StateArchive {

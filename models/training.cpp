@@ -4,8 +4,6 @@
 
 #include <torch/torch.h>
 
-#include <unistd.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -160,20 +158,7 @@ void save_parameters(const torch::nn::Module& module, const std::string& path) {
   torch::serialize::OutputArchive archive;
   for (const auto& p : module.named_parameters()) archive.write(p.key(), p.value());
   for (const auto& b : module.named_buffers()) archive.write(b.key(), b.value(), /*is_buffer=*/true);
-  std::string tmp = path + ".tmp.XXXXXX";
-  const int fd = ::mkstemp(tmp.data());
-  if (fd < 0) throw std::runtime_error("save_parameters: cannot create a temporary file next to '" + path + "'");
-  ::close(fd);
-  try {
-    archive.save_to(tmp);
-  } catch (const std::exception& e) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("save_parameters: cannot write '" + path + "': " + e.what());
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("save_parameters: cannot rename the temporary file onto '" + path + "'");
-  }
+  save_atomic(path, [&](const std::string& tmp) { archive.save_to(tmp); }, "save_parameters");
 }
 
 void load_parameters(torch::nn::Module& module, const std::string& path) {

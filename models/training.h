@@ -98,7 +98,7 @@ double optimize(Adam& optimizer, const std::function<double()>& add_gradients);
 double optimize(Adam& optimizer, const std::function<double()>& add_gradients, double weight);
 
 /// Writes every parameter and buffer of `module` (torch's archive format, keyed by name) to
-/// `path` atomically (a temporary file renamed over it). Throws std::runtime_error naming the
+/// `path` atomically (save_atomic in models/state.h: a fsynced temporary renamed over it). Throws std::runtime_error naming the
 /// path on an I/O error.
 void save_parameters(const torch::nn::Module& module, const std::string& path);
 /// Reads what save_parameters wrote into `module`, copying into the existing tensors, so an

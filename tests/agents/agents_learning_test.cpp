@@ -61,7 +61,8 @@ TEST(DynaQSlow, ClearlyBeatsARandomPolicyOnCartPoleWithin60Episodes) {
 
 TEST(DdpgSlow, ClearlyBeatsARandomPolicyOnPendulumWithin40Episodes) {
   Pendulum env;
-  DdpgAgent agent(DdpgConfig{}, env.observation_space(), env.action_space(), never_terminal, RunRngs(0));
+  const DdpgConfig config;  // a named default: GCC 12 misreads a DdpgConfig{} temporary as uninitialized
+  DdpgAgent agent(config, env.observation_space(), env.action_space(), never_terminal, RunRngs(0));
   const auto metrics = train(env, agent, LoopOptions().episodes(40).env_seed(RunRngs(0).env_seed));
   Pendulum renv;
   const double random = random_policy_return(renv, 20);

@@ -11,7 +11,7 @@
 namespace ar {
 namespace {
 
-std::unique_ptr<DdpgAgent> make_ddpg(const std::string& strategy, uint64_t seed, const Env& env, DdpgConfig c = {}) {
+std::unique_ptr<DdpgAgent> make_ddpg(const std::string& strategy, uint64_t seed, const Env& env, DdpgConfig c = DdpgConfig()) {
   c.rollout = rollout_options_from_label(strategy);
   return std::make_unique<DdpgAgent>(c, env.observation_space(), env.action_space(), never_terminal, RunRngs(seed));
 }
@@ -125,7 +125,8 @@ TEST(DdpgConfig, BadFieldsAreNamed) {
     EXPECT_NE(std::string(e.what()).find("DdpgConfig: tau = 0"), std::string::npos) << e.what();
   }
   Pendulum env;
-  EXPECT_THROW(DdpgAgent(DdpgConfig{}, env.observation_space(), ActionSpace::discrete(2), never_terminal, RunRngs(0)),
+  const DdpgConfig config;
+  EXPECT_THROW(DdpgAgent(config, env.observation_space(), ActionSpace::discrete(2), never_terminal, RunRngs(0)),
                std::invalid_argument);
 }
 

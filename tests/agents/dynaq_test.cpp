@@ -141,10 +141,10 @@ TEST(DynaQConfig, EachBadFieldIsNamed) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("DynaQConfig: target_update_every = 0"), std::string::npos) << e.what();
   }
-  c = {};
+  c = DynaQConfig();
   c.q_dropout = 1.0;
   EXPECT_THROW(c.validate(), std::invalid_argument);
-  c = {};
+  c = DynaQConfig();
   c.model.hidden = 0;
   EXPECT_THROW(c.validate(), std::invalid_argument);
 }
