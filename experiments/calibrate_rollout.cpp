@@ -18,6 +18,7 @@
 #include "framework/loop.h"
 #include "framework/runtime.h"
 #include "framework/seeding.h"
+#include "models/training.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -35,6 +36,11 @@ namespace fs = std::filesystem;
 
 std::string calibration_file(const std::string& run_dir, int64_t episode, const std::string& part) {
   return (fs::path(run_dir) / ("calibration_ep" + std::to_string(episode) + "_" + part + ".csv")).string();
+}
+
+// The marker of a snapshot whose calibration diverged (its message inside).
+std::string calibration_failure(const std::string& run_dir, int64_t episode) {
+  return (fs::path(run_dir) / ("calibration_ep" + std::to_string(episode) + "_FAILED")).string();
 }
 
 const std::vector<std::string> kParts = {"steps", "rows", "pairs", "bins", "summary"};
@@ -117,6 +123,10 @@ int calibrate_rollout_main(int argc, char** argv) {
   app.add_option("--normalizer", copt.normalizer_, "replay, replay-rownoise or none")->capture_default_str();
   app.add_option("--return-steps", copt.return_steps_, "cap of the true greedy returns")->capture_default_str();
   app.add_option("--bootstrap", copt.bootstrap_, "bootstrap resamples of the rank correlations' intervals")->capture_default_str();
+  bool no_resample = false;
+  app.add_flag("--no-resample", no_resample,
+               "calibration rollouts keep every particle on its own trajectory (no resampling from N(mean, var) "
+               "after each step, which the agents' rollouts do)");
   app.add_option("--out", out, "output folder (default: runs/calibrate_<agent>_<env>)");
   sweep.add(app);
   loop_flags.add(app);
@@ -130,6 +140,7 @@ int calibrate_rollout_main(int argc, char** argv) {
     configure_logging(log_level);
     configure_threads(1);
     af.resolve(app);
+    copt.resample_ = !no_resample;
     copt.validate();
     const std::string label = af.rollout_for(strategy).label();
     if (out.empty()) out = "runs/calibrate_" + af.agent_name + "_" + af.env;
@@ -156,7 +167,7 @@ int calibrate_rollout_main(int argc, char** argv) {
     config << "agent " << af.agent << "\nenv " << af.env << "\nepisodes " << episodes << "\n" << af.config_lines()
            << loop_flags.config_lines() << "calibration at " << at_text << "\ncalibration starts " << copt.starts_ << " horizon " << copt.horizon_ << " particles " << copt.particles_
            << " threshold " << copt.threshold_ << " normalizer " << copt.normalizer_ << " return_steps "
-           << copt.return_steps_ << " bootstrap " << copt.bootstrap_ << "\n";
+           << copt.return_steps_ << " bootstrap " << copt.bootstrap_ << (copt.resample_ ? "" : " no-resample") << "\n";
     spdlog::info("calibrating {} ({}) on {} at episodes {}", af.agent, label, af.env, at_text);
 
     SweepOptions options;
@@ -179,13 +190,24 @@ int calibrate_rollout_main(int argc, char** argv) {
       std::unique_ptr<Agent> a = af.make_agent(spec.strategy, *e, rngs);
       LoopOptions lo = loop_flags.options(episodes, rngs, run_checkpoint_path(out, spec)).snapshots(at, dir);
       RunResult result = loop_flags.run(*e, [&] { return make_env(af.env); }, *a, lo, on_episode);
+      // A run the sweep stopped early has no late snapshots; it is not complete either.
+      if (static_cast<int64_t>(result.episodes.size()) != episodes) return result;
       for (const int64_t n : at) {
-        // The summary is written last: it marks a complete calibration.
-        if (fs::exists(calibration_file(dir, n, "summary"))) continue;
+        // The summary is written last: it marks a complete calibration (FAILED a diverged one).
+        if (fs::exists(calibration_file(dir, n, "summary")) || fs::exists(calibration_failure(dir, n))) continue;
         std::unique_ptr<Agent> snapshot = af.make_agent(spec.strategy, *e, rngs);
         load_agent(*snapshot, snapshot_path(dir, n));
         at::Generator gen = make_generator(derive_seed(spec.seed, RngStream::kAnalysis) + static_cast<uint64_t>(n));
-        const CalibrationResult r = calibrate(snapshot->model_access(), [&] { return make_env(af.env); }, copt, gen);
+        CalibrationResult r;
+        try {
+          r = calibrate(snapshot->model_access(), [&] { return make_env(af.env); }, copt, gen);
+        } catch (const DivergenceError& err) {
+          // The snapshot's models diverge over the fixed horizon (the agent's own rollouts may
+          // stop before): a result of this snapshot, not a failure of the training run.
+          write_file_atomic(calibration_failure(dir, n), std::string(err.what()) + "\n");
+          spdlog::warn("seed {} episode {}: calibration diverged: {}", spec.seed, n, err.what());
+          continue;
+        }
         const std::string keys = std::to_string(spec.seed) + "," + std::to_string(n);
         write_file_atomic(calibration_file(dir, n, "steps"), calibration_steps_csv(r, "seed,episode", keys));
         write_file_atomic(calibration_file(dir, n, "rows"), calibration_rows_csv(r, "seed,episode", keys));
@@ -197,15 +219,28 @@ int calibrate_rollout_main(int argc, char** argv) {
       return result;
     };
     const int code = run_sweep({label}, first_seed, seeds, options, run);
-    if (code != 0 || !shard.whole()) return code;
+    // Exit 1 (some training runs diverged, or --aggregate-only found some missing): the tables
+    // still gather the complete ones.
+    if ((code != 0 && code != 1) || !shard.whole()) return code;
 
-    // The sweep's calibration tables: every snapshot's files concatenated, and the horizon counts.
+    // The sweep's calibration tables: every complete snapshot's files concatenated, and the
+    // horizon counts; diverged and missing snapshots are listed.
     std::map<std::string, std::vector<std::string>> files;
     for (int64_t s = first_seed; s < first_seed + seeds; ++s) {
       const std::string dir = fs::path(run_checkpoint_path(out, RunSpec{label, static_cast<uint64_t>(s)})).parent_path().string();
       for (const int64_t n : at) {
-        for (const std::string& part : kParts) files[part].push_back(calibration_file(dir, n, part));
+        if (fs::exists(calibration_failure(dir, n))) {
+          spdlog::warn("seed {} episode {}: calibration diverged ({}); left out of the tables", s, n, calibration_failure(dir, n));
+        } else if (!fs::exists(calibration_file(dir, n, "summary"))) {
+          spdlog::warn("seed {} episode {}: no calibration (its run did not complete); left out of the tables", s, n);
+        } else {
+          for (const std::string& part : kParts) files[part].push_back(calibration_file(dir, n, part));
+        }
       }
+    }
+    if (files.empty()) {
+      spdlog::error("no complete calibration in {}", out);
+      return code == 0 ? 1 : code;
     }
     for (const std::string& part : kParts) {
       write_file_atomic((fs::path(out) / ("calibration_" + part + ".csv")).string(), concatenated(files[part]));
@@ -213,6 +248,7 @@ int calibrate_rollout_main(int argc, char** argv) {
     write_file_atomic((fs::path(out) / "calibration_horizons.csv").string(), horizon_histogram(files["rows"]));
     if (!no_plots) run_gnuplot(plot_script, out);
     spdlog::info("calibration tables in {}/calibration_*.csv", out);
+    return code;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 2;

@@ -342,8 +342,11 @@ CalibrationResult calibrate(const ModelAccess& agent, const EnvFactory& make_env
     }
   }
   std::vector<double> v_err(static_cast<size_t>(b)), v_ratio(static_cast<size_t>(b));
+  const std::vector<double> start_values = to_vector(starts);
   for (size_t i = 0; i < static_cast<size_t>(b); ++i) {
     CalibrationRow& cr = res.rows[i];
+    cr.start.assign(start_values.begin() + static_cast<std::ptrdiff_t>(i) * d,
+                    start_values.begin() + static_cast<std::ptrdiff_t>(i + 1) * d);
     cr.value_mean = v_mean[i];
     cr.value_var = v_var[i];
     cr.value_var_normalized = v_var_n[i];

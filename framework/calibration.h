@@ -30,9 +30,9 @@ namespace ar {
 /// Options of calibrate().
 /// Example: `calibrate(agent.model_access(), make_env, CalibrationOptions().horizon(10), gen)`.
 struct CalibrationOptions {
-  /// M: start states, distinct replay transitions whose next state is not terminal (their next
-  /// states start the rollouts, as in the agent's Dyna step). Fewer when the replay holds fewer.
-  /// Default: 256.
+  /// M: up to this many start states: M distinct replay transitions are drawn and those whose
+  /// next state is not terminal start the rollouts from it (as in the agent's Dyna step); fewer
+  /// when the replay holds fewer. Default: 256.
   int64_t starts_ = 256;
   /// H: model steps of every rollout (a fixed horizon; the adaptive test is evaluated, not
   /// applied). Default: 10.
@@ -93,8 +93,9 @@ struct CalibrationStep {
   RankCorrelation spearman;
   /// Median over the rows of e_h / u_h (1: the variance has the true error's scale).
   double ratio_median = 0.0;
-  /// Mean over rows and dimensions of (mean_d - true_d)^2 / var_f,d (unnormalized; a particle
-  /// cloud the true state is drawn from gives 1 + 1/K).
+  /// Mean over rows and dimensions of (mean_d - true_d)^2 / var_f,d (unnormalized). For a
+  /// Gaussian cloud the true state is drawn from, its expectation is (1 + 1/K) (K - 1) / (K - 3)
+  /// (1.41 at K = 10): below that the cloud is too wide, above too narrow.
   double z2_mean = 0.0;
   /// Rows whose adaptive test first fires at this step; of them, those where the true error
   /// exceeds the threshold too (e_h > c w_h: the stop was justified).
@@ -105,6 +106,8 @@ struct CalibrationStep {
 
 /// One start state.
 struct CalibrationRow {
+  /// The start state (an observation) [D].
+  std::vector<double> start;
   /// Steps evaluated (H unless the model predicted, or the true env reached, a terminal state;
   /// the env's time limit is stepped through, as for the returns).
   int64_t evaluated = 0;

@@ -438,6 +438,17 @@ bool is_comparison_temporary(const std::string& name) {
     const std::string prefix = std::string(f) + ".tmp.";
     if (name.size() == prefix.size() + 6 && name.compare(0, prefix.size(), prefix) == 0) return true;
   }
+  // calibrate_rollout's: agent_ep<N>.pt snapshots, calibration_ep<N>_*.csv and _FAILED in run
+  // folders, calibration_*.csv in the sweep folder.
+  if (name.size() > 11 && name.compare(name.size() - 11, 5, ".tmp.") == 0) {
+    const std::string base = name.substr(0, name.size() - 11);
+    const auto ends = [&](const std::string& tail) {
+      return base.size() > tail.size() && base.compare(base.size() - tail.size(), tail.size(), tail) == 0;
+    };
+    if ((base.rfind("agent_ep", 0) == 0 && ends(".pt")) || (base.rfind("calibration_", 0) == 0 && (ends(".csv") || ends("_FAILED")))) {
+      return true;
+    }
+  }
   return false;
 }
 

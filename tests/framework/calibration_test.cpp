@@ -14,7 +14,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace ar {
@@ -65,10 +70,10 @@ TEST(ReliabilityBins, AreEqualCountBinsOfThePredictionWithTheirMeans) {
   EXPECT_EQ(reliability_bins({1, 2}, {1, 2}, 10).size(), 2u);
 }
 
-// State (x, level). The true env: x' = x + 1, level kept, reward 1, never terminal, limit 30.
+// State (x, level). The true env: x' = x + 1, level kept, reward 1, limit 30; terminal once x >= end.
 class DriftEnv final : public Env {
  public:
-  DriftEnv() {
+  explicit DriftEnv(double end = std::numeric_limits<double>::infinity()) : end_(end) {
     obs_.dim = 2;
     obs_.low = Eigen::VectorXd::Constant(2, -1e9);
     obs_.high = Eigen::VectorXd::Constant(2, 1e9);
@@ -94,10 +99,12 @@ class DriftEnv final : public Env {
     StepResult r;
     r.observation = s_.cast<float>();
     r.reward = 1.0;
+    r.terminated = s_[0] >= end_;
     return r;
   }
 
  private:
+  double end_;
   ObservationSpace obs_;
   ActionSpace actions_;
   Eigen::VectorXd s_ = Eigen::Vector2d(0, 1);
@@ -109,15 +116,16 @@ class DriftEnv final : public Env {
 constexpr double kB = 0.2, kSigma = 0.1, kM = 5.0, kW = 0.1, kGamma = 0.9;
 constexpr int64_t kK = 4;
 
-RolloutModels drift_models() {
+// b, sigma as above; the model predicts a terminal state once the mean x reaches `end`.
+RolloutModels drift_models(double b = kB, double sigma = kSigma, double end = std::numeric_limits<double>::infinity()) {
   RolloutModels m;
   m.policy = [](const torch::Tensor& s) { return torch::zeros({s.size(0)}, torch::kLong); };
   m.encode_action = [](const torch::Tensor& a) { return one_hot_actions(a, 2); };
-  m.sample_particles = [](int64_t k, at::Generator&) -> ParticleStep {
+  m.sample_particles = [b, sigma](int64_t k, at::Generator&) -> ParticleStep {
     const torch::Tensor z = fakes::unit_pattern(k).unsqueeze(1);  // [K, 1]
-    return [z](const torch::Tensor& p, const torch::Tensor&, at::Generator&) {
+    return [z, b, sigma](const torch::Tensor& p, const torch::Tensor&, at::Generator&) {
       torch::Tensor out = p.clone();
-      out.select(2, 0).add_(1 + p.select(2, 1) * (kB + kSigma * z));
+      out.select(2, 0).add_(1 + p.select(2, 1) * (b + sigma * z));
       return out;
     };
   };
@@ -125,18 +133,27 @@ RolloutModels drift_models() {
   m.value_samples = [](const torch::Tensor& s, int64_t k) {
     return kM + std::sqrt(kW) * fakes::unit_pattern(k).unsqueeze(1).expand({k, s.size(0)});
   };
-  m.terminal = [](const torch::Tensor& s) { return torch::zeros({s.size(0)}, torch::kBool); };
+  m.terminal = [end](const torch::Tensor& s) { return s.select(1, 0) >= end; };
   return m;
 }
 
-// A replay of B transitions (x0, level_b) -> (x0 + 1, level_b): the start states are the next states.
-ReplayBuffer drift_replay(const std::vector<float>& levels) {
+// A replay of transitions (x_i - 1, level_i) -> (x_i, level_i): the start states are the next
+// states (x_i, level_i); x_i = i + 1 unless given.
+ReplayBuffer drift_replay(const std::vector<float>& levels, std::vector<float> x = {}) {
   ReplayBuffer replay(ReplayOptions(2).capacity(100));
   for (size_t i = 0; i < levels.size(); ++i) {
-    replay.add(Eigen::Vector2f(static_cast<float>(i), levels[i]), 0, 1.0, Eigen::Vector2f(static_cast<float>(i) + 1, levels[i]),
-               false, false);
+    const float xi = x.empty() ? static_cast<float>(i) + 1 : x[i];
+    replay.add(Eigen::Vector2f(xi - 1, levels[i]), 0, 1.0, Eigen::Vector2f(xi, levels[i]), false, false);
   }
   return replay;
+}
+
+// The result's row whose start state has level `level` (each level once in these tests).
+const CalibrationRow& row_at_level(const CalibrationResult& r, float level) {
+  for (const CalibrationRow& row : r.rows) {
+    if (row.start.size() == 2 && row.start[1] == level) return row;
+  }
+  throw std::runtime_error("no row with level " + std::to_string(level));
 }
 
 TEST(Calibrate, MeasuresTheClosedFormErrorsVariancesAndHorizonsOfAnAnalyticWorld) {
@@ -181,26 +198,35 @@ TEST(Calibrate, MeasuresTheClosedFormErrorsVariancesAndHorizonsOfAnAnalyticWorld
     EXPECT_EQ(s.stops_justified, stops) << h;  // e = 4 u: every stop of the test is justified
     EXPECT_EQ(s.oracle_stops, oracle) << h;
   }
-  // Per row: the test keeps the steps before the first h with (h l sigma)^2 > w, the oracle those
-  // before the first with (h l b)^2 > w (rows are in the random start order: match by level).
-  for (const CalibrationRow& row : r.rows) EXPECT_EQ(row.evaluated, h_max);
-  std::vector<int64_t> rule, oracle_h, expected_rule, expected_oracle;
-  for (const CalibrationRow& row : r.rows) rule.push_back(row.rule_horizon), oracle_h.push_back(row.oracle_horizon);
+  // Per row, keyed by its start state: the test keeps the steps before the first h with
+  // (h l sigma)^2 > w, the oracle those before the first with (h l b)^2 > w.
+  std::set<int64_t> rule_values, oracle_values;
   for (const float l : levels) {
     int64_t hr = h_max, ho = h_max;
     for (int64_t h = h_max; h >= 1; --h) {
       if (std::pow(h * l * kSigma, 2) > kW) hr = h - 1;
       if (std::pow(h * l * kB, 2) > kW) ho = h - 1;
     }
-    expected_rule.push_back(hr), expected_oracle.push_back(ho);
+    const CalibrationRow& row = row_at_level(r, l);
+    EXPECT_EQ(row.evaluated, h_max) << l;
+    EXPECT_EQ(row.rule_horizon, hr) << "level " << l;
+    EXPECT_EQ(row.oracle_horizon, ho) << "level " << l;
+    rule_values.insert(hr), oracle_values.insert(ho);
   }
-  std::sort(rule.begin(), rule.end());
-  std::sort(oracle_h.begin(), oracle_h.end());
-  std::sort(expected_rule.begin(), expected_rule.end());
-  std::sort(expected_oracle.begin(), expected_oracle.end());
-  EXPECT_EQ(rule, expected_rule);
-  EXPECT_EQ(oracle_h, expected_oracle);
-  EXPECT_NE(expected_rule, expected_oracle) << "the test and the oracle must differ for this test to discriminate";
+  EXPECT_NE(rule_values, oracle_values) << "the test and the oracle must differ for this test to discriminate";
+  // The test's horizon is the paper's rule's: an adaptive rollout (raw variances, the same
+  // models, no resampling) from the same start states keeps exactly as many transitions.
+  torch::Tensor starts = torch::empty({static_cast<int64_t>(r.rows.size()), 2});
+  for (size_t i = 0; i < r.rows.size(); ++i) {
+    starts[static_cast<int64_t>(i)][0] = r.rows[i].start[0];
+    starts[static_cast<int64_t>(i)][1] = r.rows[i].start[1];
+  }
+  Rollout adaptive(RolloutOptions().strategy("adaptive-unnorm").particles(kK).max_horizon(h_max).resample(false));
+  at::Generator g2 = make_generator(5);
+  const RolloutResult sim = adaptive.run(starts, {}, models, g2);
+  for (size_t i = 0; i < r.rows.size(); ++i) {
+    EXPECT_EQ(sim.horizon[static_cast<int64_t>(i)].item<int64_t>(), r.rows[i].rule_horizon) << "row " << i;
+  }
 
   // V: mean kM, variance kW; the greedy policy's true return is 500 rewards of 1 (the cap): the
   // env's limit of 30 steps is stepped through, as V bootstraps through it.
@@ -216,6 +242,47 @@ TEST(Calibrate, MeasuresTheClosedFormErrorsVariancesAndHorizonsOfAnAnalyticWorld
   EXPECT_TRUE(std::isnan(r.value_spearman.rho)) << "every row's var_V is the same: no ranking";
   // The pairs are the per-row evidence of the step means.
   EXPECT_EQ(r.pairs.size(), levels.size() * static_cast<size_t>(h_max));
+}
+
+TEST(Calibrate, ARowEndsWhereTheTrueEnvOrTheModelReachesATerminalStateAndUnjustifiedStopsCount) {
+  // b = 0.1 < sigma = 0.2: the variance overstates the error by 4, so stops can be unjustified.
+  // True env terminal at x >= 6, the model's at mean x >= 6.7 (mean x after h steps: x0 + h (1 + l b)).
+  //   A (x0 1, level 5): model terminal first, at h 4 (true at 5); test fires at h 1 (justified).
+  //   B (x0 3, level 0.5): true terminal first, at h 3 (model at 4); neither test fires.
+  //   C (x0 2, level 1): true terminal first, at h 4 (model at 5); the test fires at h 2, where
+  //   e = 0.04 <= w = 0.1 (unjustified); the oracle at h 4.
+  const RolloutModels models = drift_models(0.1, 0.2, 6.7);
+  const ReplayBuffer replay = drift_replay({5.0f, 0.5f, 1.0f}, {1, 3, 2});
+  const Rollout agent_rollout(RolloutOptions().particles(kK));
+  const ModelAccess access{&models, &agent_rollout, &replay, kGamma};
+  at::Generator gen = make_generator(3);
+  const CalibrationResult r = calibrate(access, [] { return std::make_unique<DriftEnv>(6.0); },
+                                        CalibrationOptions().normalizer("none").horizon(6).resample(false).bootstrap(0), gen);
+  ASSERT_EQ(r.steps.size(), 4u);
+  EXPECT_EQ(r.steps[0].rows, 3);
+  EXPECT_EQ(r.steps[2].rows, 3);
+  EXPECT_EQ(r.steps[3].rows, 2);  // B ended at step 3
+  const CalibrationRow &a = row_at_level(r, 5.0f), &b = row_at_level(r, 0.5f), &c = row_at_level(r, 1.0f);
+  EXPECT_EQ(a.evaluated, 4);
+  EXPECT_EQ(b.evaluated, 3);
+  EXPECT_EQ(c.evaluated, 4);
+  EXPECT_EQ(a.rule_horizon, 0);
+  EXPECT_EQ(a.oracle_horizon, 0);
+  EXPECT_EQ(b.rule_horizon, 3);
+  EXPECT_EQ(b.oracle_horizon, 3);
+  EXPECT_EQ(c.rule_horizon, 1);
+  EXPECT_EQ(c.oracle_horizon, 3);
+  EXPECT_EQ(r.steps[0].stops, 1);
+  EXPECT_EQ(r.steps[0].stops_justified, 1);
+  EXPECT_EQ(r.steps[1].stops, 1);
+  EXPECT_EQ(r.steps[1].stops_justified, 0);
+  EXPECT_EQ(r.steps[3].oracle_stops, 1);
+  // The true returns end at the true terminal state: 6 - x0 rewards of 1.
+  for (const auto& [row, steps] : {std::pair{&a, 5}, std::pair{&b, 3}, std::pair{&c, 4}}) {
+    EXPECT_EQ(row->return_steps, steps);
+    EXPECT_TRUE(row->return_terminated);
+    EXPECT_NEAR(row->true_return, (1 - std::pow(kGamma, steps)) / (1 - kGamma), 1e-9);
+  }
 }
 
 TEST(Calibrate, TheReturnCapEndsTheTrueReturnsAndTheSameSeedGivesTheSameResult) {

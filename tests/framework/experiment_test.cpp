@@ -238,9 +238,18 @@ TEST_F(ExperimentTest, ClaimingAFolderLocksItAndRemovesStaleTemporaries) {
   std::ofstream(dir_ / "summary.md.tmp.XyZ789") << "half";
   std::ofstream(dir_ / "notes.tmp.txt") << "the user's";        // not ours: kept
   std::ofstream(run_dir / "episodes.csv.tmp.toolong1") << "x";  // not mkstemp's pattern: kept
+  // calibrate_rollout's: snapshots and calibration tables in run folders, tables in the sweep's.
+  std::ofstream(run_dir / "agent_ep25.pt.tmp.a1B2c3") << "half";
+  std::ofstream(run_dir / "calibration_ep25_rows.csv.tmp.a1B2c3") << "half";
+  std::ofstream(dir_ / "calibration_steps.csv.tmp.a1B2c3") << "half";
+  std::ofstream(run_dir / "agent_notes.pt.tmp.a1B2c3") << "the user's";  // not agent_ep: kept
   claim_output_folder(dir_.string(), "config A\n");
   EXPECT_FALSE(fs::exists(run_dir / "episodes.csv.tmp.AbC123"));
   EXPECT_FALSE(fs::exists(dir_ / "summary.md.tmp.XyZ789"));
+  EXPECT_FALSE(fs::exists(run_dir / "agent_ep25.pt.tmp.a1B2c3"));
+  EXPECT_FALSE(fs::exists(run_dir / "calibration_ep25_rows.csv.tmp.a1B2c3"));
+  EXPECT_FALSE(fs::exists(dir_ / "calibration_steps.csv.tmp.a1B2c3"));
+  EXPECT_TRUE(fs::exists(run_dir / "agent_notes.pt.tmp.a1B2c3"));
   EXPECT_TRUE(fs::exists(dir_ / "notes.tmp.txt"));
   EXPECT_TRUE(fs::exists(run_dir / "episodes.csv.tmp.toolong1"));
   // A configuration mismatch is refused before anything is removed.
