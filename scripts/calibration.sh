@@ -4,7 +4,8 @@
 # rule, snapshots at 4 episodes, each calibrated from M = 256 replay start states over H = 10 model
 # steps (K = 10) against the true env. Resumable: rerun after a kill (each main resumes its folder;
 # --checkpoint-every 5 resumes runs mid-way). Then the tables of docs/calibration.md and a copy of
-# every folder's outputs (without the agent snapshots; the per-pair CSV packed) in docs/results/calibration.
+# every folder's outputs (without the agent snapshots; the per-pair CSV and the training runs'
+# episodes.csv packed) in docs/results/calibration.
 #   scripts/calibration.sh [out root, default runs/calibration] [config names...]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -40,6 +41,7 @@ for name in "${order[@]}"; do
   mkdir -p "$dest"
   cp "$out/$name"/{config.txt,summary.md,invocations.txt} "$out/$name"/calibration_{steps,rows,bins,summary,horizons}.csv "$out/$name"/*.png "$dest/"
   tar cJf "$dest/calibration_pairs.csv.tar.xz" -C "$out/$name" calibration_pairs.csv
+  (cd "$out/$name" && find . -name episodes.csv | sort | tar cJf "$root/$dest/episodes.tar.xz" -T -)
 done
 /usr/bin/python3 experiments/calibration_report.py docs/results/calibration > docs/results/calibration/report.md
 /usr/bin/python3 experiments/calibration_report.py --fill docs/calibration.md docs/results/calibration
