@@ -56,6 +56,13 @@ def t95(df):
     return table[df - 1] if df <= len(table) else 1.96
 
 
+def seeds_needed(diffs):
+    """((z_0.975 + z_0.8) sd / |mean|)^2, rounded: the normal-approximation sample size."""
+    if len(diffs) < 2 or statistics.mean(diffs) == 0:
+        return "n/a"
+    return str(round(((1.96 + 0.84) * statistics.stdev(diffs) / abs(statistics.mean(diffs))) ** 2))
+
+
 def read(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -119,7 +126,8 @@ def report(folder, name):
     half = t95(len(diffs) - 1) * statistics.stdev(diffs) / len(diffs) ** 0.5 if len(diffs) > 1 else float("nan")
     out += ["", f"Test minus oracle horizon, per seed (mean over its {len(episodes)} snapshots): "
             f"{', '.join(fmt(d) for d in diffs)}; mean {fmt(m)}, 95% t interval across seeds "
-            f"[{fmt(m - half)}, {fmt(m + half)}]; the test's mean horizon is below the oracle's in {earlier} of "
+            f"[{fmt(m - half)}, {fmt(m + half)}]; seeds a difference of this size would need (one-sample, 5% two-sided, "
+            f"80% power, this spread): {seeds_needed(diffs)}; the test's mean horizon is below the oracle's in {earlier} of "
             f"{len(summary)} snapshots."]
     # The step profile of the last snapshot.
     last = episodes[-1]
