@@ -428,12 +428,20 @@ def parse_range(text):
     return lo, hi
 
 
-def parse_pairs(text):
+def parse_pairs(text, known=()):
+    """a:b pairs. Labels may hold ':' themselves (random-stop:mean=2.5): a pair is cut at the one
+    ':' whose two sides are both strategies in `known` (the folder's), else at its only ':'."""
     pairs = []
     for p in text.split(","):
+        cuts = [i for i, ch in enumerate(p) if ch == ":" and p[:i] in known and p[i + 1:] in known]
+        if len(cuts) > 1:
+            die(f"pair '{p}' can be cut into two strategies in more than one way; expected a:b with one reading")
+        if cuts:
+            pairs.append((p[:cuts[0]], p[cuts[0] + 1:]))
+            continue
         parts = p.split(":")
         if len(parts) != 2 or not all(parts):
-            die(f"pair '{p}' is not a:b; expected e.g. none:adaptive")
+            die(f"pair '{p}' is not a:b; expected e.g. none:adaptive (labels of strategies in the folder)")
         pairs.append((parts[0], parts[1]))
     return pairs
 
@@ -875,6 +883,10 @@ def self_test_modes():
         for name in ("fixed10", "adaptive", "none", "fixed2", "adaptive-unnorm"):
             _write_runs(os.path.join(d, "order"), name, [[1]])
         assert strategies_in(os.path.join(d, "order")) == ["none", "fixed2", "fixed10", "adaptive", "adaptive-unnorm"]
+        # Labels with ':' of their own are cut where both sides are strategies of the folder.
+        known = ["none", "random-stop:mean=2.5", "adaptive:c=0.5"]
+        assert parse_pairs("adaptive:c=0.5:random-stop:mean=2.5,none:adaptive", known) == \
+            [("adaptive:c=0.5", "random-stop:mean=2.5"), ("none", "adaptive")]
         # AUC of a run is level + noise + 9.5; IQM over the 8 noises (sorted -4..5, middle 4:
         # -1, 0, 0, 1) is 0, so IQMs are 159.5 and 109.5.
         assert "| x | 8 | 159.5 [" in text and "| y | 8 | 109.5 [" in text, text
@@ -993,7 +1005,7 @@ def main(argv=None):
     ap.add_argument("out", nargs="?", help="a finished comparison's output folder")
     ap.add_argument("--pairs", default="none:adaptive,none:fixed1,fixed5:fixed1,fixed10:fixed1,"
                     "adaptive-unnorm:adaptive,none:adaptive-unnorm,none:fixed5",
-                    help="comma-separated a:b pairs of strategy labels")
+                    help="comma-separated a:b pairs of strategy labels (a label may hold ':': the pair is cut where both sides are strategies of the folder)")
     ap.add_argument("--episodes", default="0:200", help="episode range lo:hi (hi exclusive)")
     ap.add_argument("--ranges", help="comma-separated lo:hi episode ranges: summarize aggregate.csv instead "
                     "(with --per-seed: the ranges of the per-seed summaries)")
@@ -1043,7 +1055,7 @@ def main(argv=None):
         if args.ranges:
             print(ranges_report(args.out, [parse_range(r) for r in args.ranges.split(",")], args.reach))
             return
-        pairs = parse_pairs(args.pairs)
+        pairs = parse_pairs(args.pairs, strategies_in(args.out))
         if args.report:
             if args.window < 1:
                 die(f"--window {args.window} is not a positive episode count; expected >= 1")

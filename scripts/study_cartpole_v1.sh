@@ -1,0 +1,114 @@
+#!/usr/bin/env bash
+# Issue 15 part 4a: V-learning on CartPole-v1 (500-step limit), 100 episodes per run,
+# `--preset defaults` (this framework's agent) against `--preset paper` (the paper's reading,
+# docs/paper-preset.md). Primary arms: none, fixed1, fixed5, adaptive, and random-stop with its
+# mean horizon matched to adaptive's; extras at fewer seeds: fixed2, fixed3, fixed10,
+# adaptive-unnorm. AUC (mean return over all 100 episodes) is the primary metric.
+#
+# Stages, each resumable (rerun the script after a kill: complete runs are kept, a run killed
+# mid-way resumes from its checkpoint, written every 10 episodes):
+#   1. adaptive, seeds 0-9, each preset; the matched mean horizon m of each preset, written once
+#      to <out>/<preset>/matched_horizon.txt: adaptive's simulated transitions kept per start
+#      state, averaged over the learning steps of those 10 runs (each episode's mean weighted by
+#      its length), rounded to 2 decimals. Later seeds use the same m.
+#   2. the primary arms in blocks of 10 seeds (0-9 of both presets, then 10-19, ...) up to SEEDS,
+#      so that a stop leaves both presets at the same seeds;
+#   3. the extras, into <out>/<preset>_extras, in blocks of 10 up to EXTRA_SEEDS;
+#   4. <out>/all: a symlink per arm, <strategy>@<preset>, and the corrected statistics
+#      (experiments/strategy_differences.py --report) of each preset and between presets.
+# Each invocation appends its start, end and wall seconds to <out>/invocations.txt. The binary is
+# copied to <out>/.bin first, so a rebuild while the study runs does not change it mid-way.
+#   scripts/study_cartpole_v1.sh [out, default runs/study_cartpole_v1] [SEEDS, default 40] [EXTRA_SEEDS, default 20]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+out="${1:-runs/study_cartpole_v1}"
+seeds="${2:-40}"
+extra_seeds="${3:-20}"
+for v in "$seeds" "$extra_seeds"; do
+  [[ "$v" =~ ^[1-9][0-9]*$ && $((v % 10)) -eq 0 ]] || {
+    echo "study_cartpole_v1.sh: seed count '$v' is not a positive multiple of 10; expected e.g. 40 (blocks of 10 seeds)" >&2
+    exit 2
+  }
+done
+bash scripts/build.sh
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+mkdir -p "$out/.bin"
+cp build/experiments/paper_cartpole "$out/.bin/paper_cartpole.tmp" && mv "$out/.bin/paper_cartpole.tmp" "$out/.bin/paper_cartpole"
+bin="$out/.bin/paper_cartpole"
+commit="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+# STUDY_EPISODES shortens every run, for a smoke test of this script only.
+common=(--env CartPole-v1 --episodes "${STUDY_EPISODES:-100}" --jobs 2 --checkpoint-every 10 --log-level warn
+        --plot-script "$root/experiments/plot_paper_cartpole.gp")
+presets=(defaults paper)
+
+run() {  # preset, folder, seeds, strategies
+  local start rc=0
+  start=$(date +%s)
+  "$bin" "${common[@]}" --preset "$1" --seeds "$3" --strategies "$4" --out "$2" > /dev/null || rc=$?
+  echo "$2 --seeds $3 --strategies $4: $(( $(date +%s) - start )) s, exit $rc (commit $commit, end $(date -u +%FT%TZ))" \
+    >> "$out/invocations.txt"
+  # Exit 1: some runs failed (diverged; their FAILED files say why); the others stand.
+  [ "$rc" -le 1 ] || { echo "study_cartpole_v1.sh: paper_cartpole exited $rc for $2" >&2; exit "$rc"; }
+}
+
+matched() {  # preset -> m, computed once from adaptive seeds 0-9
+  local f="$out/$1/matched_horizon.txt"
+  if [ ! -s "$f" ]; then
+    /usr/bin/python3 - "$out/$1/adaptive" > "$f.tmp" <<'PY'
+import csv, glob, math, os, sys
+num = den = 0.0
+runs = sorted(glob.glob(os.path.join(sys.argv[1], "seed_*", "episodes.csv")))
+seeds = sorted(int(p.split(os.sep)[-2].split("_")[1]) for p in runs)
+if seeds != list(range(10)):
+    sys.exit(f"matched horizon: expected the adaptive runs of seeds 0-9 under {sys.argv[1]}, found {seeds}")
+for p in runs:
+    for r in csv.DictReader(open(p)):
+        h = float(r["mean_horizon"])
+        if not math.isnan(h):
+            num += h * int(r["length"])
+            den += int(r["length"])
+if den == 0:
+    sys.exit(f"matched horizon: the adaptive runs under {sys.argv[1]} have no learning step")
+print(f"{num / den:.2f}")
+PY
+    mv "$f.tmp" "$f"
+  fi
+  cat "$f"
+}
+
+for p in "${presets[@]}"; do run "$p" "$out/$p" 10 adaptive; done
+declare -A primary
+for p in "${presets[@]}"; do primary[$p]="none,fixed1,fixed5,adaptive,random-stop:mean=$(matched "$p")"; done
+for ((n = 10; n <= seeds; n += 10)); do
+  for p in "${presets[@]}"; do run "$p" "$out/$p" "$n" "${primary[$p]}"; done
+done
+for ((n = 10; n <= extra_seeds; n += 10)); do
+  for p in "${presets[@]}"; do run "$p" "$out/${p}_extras" "$n" fixed2,fixed3,fixed10,adaptive-unnorm; done
+done
+
+# Statistics: per preset, the primary arms against none and random-stop (Holm over the pairs of
+# each metric); between presets, each primary arm under paper against itself under defaults.
+mkdir -p "$out/all"
+for p in "${presets[@]}"; do
+  for d in "$out/$p" "$out/${p}_extras"; do
+    [ -d "$d" ] || continue
+    for s in "$d"/*/; do
+      s="$(basename "$s")"
+      [ -n "$(ls "$d/$s" | grep '^seed_' || true)" ] || continue
+      ln -sfn "$(realpath "$d/$s")" "$out/all/$s@$p"
+    done
+  done
+done
+episodes="${STUDY_EPISODES:-100}"
+stats=(--report --threshold 475 --window $((episodes < 10 ? episodes : 10)) --detect 25)
+for p in "${presets[@]}"; do
+  rs="random-stop:mean=$(matched "$p")"
+  /usr/bin/python3 experiments/strategy_differences.py "$out/$p" "${stats[@]}" --write "$out/$p" \
+    --pairs "adaptive:none,fixed1:none,fixed5:none,$rs:none,adaptive:$rs,adaptive:fixed1,adaptive:fixed5" > /dev/null
+done
+pairs=""
+for s in none fixed1 fixed5 adaptive; do pairs+="$s@paper:$s@defaults,"; done
+pairs+="random-stop:mean=$(matched paper)@paper:random-stop:mean=$(matched defaults)@defaults"
+/usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/all" --pairs "$pairs" > /dev/null
+echo "study_cartpole_v1.sh: statistics in $out/{defaults,paper,all}/statistics.md"
