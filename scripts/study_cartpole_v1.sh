@@ -16,8 +16,9 @@
 #   3. the extras, into <out>/<preset>_extras, in blocks of 10 up to EXTRA_SEEDS;
 #   4. <out>/all: a symlink per arm, <strategy>@<preset>, and the corrected statistics
 #      (experiments/strategy_differences.py --report) of each preset and between presets.
-# Each invocation appends its start, end and wall seconds to <out>/invocations.txt. The binary is
-# copied to <out>/.bin first, so a rebuild while the study runs does not change it mid-way.
+# Each invocation appends its wall seconds to <out>/invocations.txt. The binary is built and
+# copied to <out>/.bin on the first invocation and used by every later one (its commit in
+# <out>/.bin/commit): remove <out>/.bin only together with the runs it made.
 #   scripts/study_cartpole_v1.sh [out, default runs/study_cartpole_v1] [SEEDS, default 40] [EXTRA_SEEDS, default 20]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -31,12 +32,17 @@ for v in "$seeds" "$extra_seeds"; do
     exit 2
   }
 done
-bash scripts/build.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-mkdir -p "$out/.bin"
-cp build/experiments/paper_cartpole "$out/.bin/paper_cartpole.tmp" && mv "$out/.bin/paper_cartpole.tmp" "$out/.bin/paper_cartpole"
+# The study's binary is pinned: built and copied on the first invocation only, so every run of
+# the study, over however many sessions, is computed by the same code whatever lands meanwhile.
 bin="$out/.bin/paper_cartpole"
-commit="$(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+if [ ! -x "$bin" ]; then
+  bash scripts/build.sh
+  mkdir -p "$out/.bin"
+  git rev-parse --short HEAD > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
+  cp build/experiments/paper_cartpole "$bin.tmp" && mv "$bin.tmp" "$bin"
+fi
+commit="$(cat "$out/.bin/commit")"
 # STUDY_EPISODES shortens every run, for a smoke test of this script only.
 common=(--env CartPole-v1 --episodes "${STUDY_EPISODES:-100}" --jobs 2 --checkpoint-every 10 --log-level warn
         --plot-script "$root/experiments/plot_paper_cartpole.gp")
