@@ -123,11 +123,18 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
   const torch::Tensor active = real.terminated.logical_not();
   const RolloutResult sim = rollout.run(real.next_states, active, models, rollout_gen);
   summarize_rollout(sim, active, info);
+  if (std::isfinite(info.mean_value_error)) {
+    // Normalizers divide by a scalar: 1 / norm.value(1) recovers it without knowing which one.
+    info.value_divisor = 1.0 / rollout.normalizer().value(torch::ones({1})).item<double>();
+    info.mean_value_variance = info.mean_value_error * info.value_divisor;
+  }
+  info.sim_trained = 0.0;
   if (sim.size() == 0) return;
   const torch::Tensor pick = pick_rows(sim.size(), n_rollout, pick_gen);
   const int64_t m = pick.size(0);
   const SimUpdate& update = rollout.sim_update();
   if (update.mode == SimUpdate::Mode::kMin && m < update.min_count) return;
+  info.sim_trained = static_cast<double>(m);
   const double weight = update.mode == SimUpdate::Mode::kWeight ? static_cast<double>(m) / static_cast<double>(n_rollout) : 1.0;
   const torch::Tensor terminal = sim.terminal.index_select(0, pick);
   train(TransitionBatch{sim.states.index_select(0, pick), sim.actions.index_select(0, pick),

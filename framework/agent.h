@@ -52,6 +52,15 @@ struct UpdateInfo {
   double mean_value_error = std::numeric_limits<double>::quiet_NaN();
   /// Simulated transitions generated (before picking N_rollout of them).
   int64_t simulated = 0;
+  /// Simulated transitions the step's simulated update trained on: the picked count, 0 when the
+  /// update was skipped (sim_update min:n=N, or nothing was generated); NaN without a rollout
+  /// or under a target-expanding rule (no simulated transition is trained on).
+  double sim_trained = std::numeric_limits<double>::quiet_NaN();
+  /// The value divisor d in effect (the normalizer's norm.value(v) = v / d, measured as
+  /// 1 / norm.value(1)) when this step's rollout recorded value variances, else NaN.
+  double value_divisor = std::numeric_limits<double>::quiet_NaN();
+  /// The raw value variance behind mean_value_error: mean_value_error x value_divisor.
+  double mean_value_variance = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// A learner the shared loop drives (acme's Actor, with learning folded into update()).

@@ -52,8 +52,11 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
-const char* kEpisodeHeader =
+// Files written before the diagnostic columns existed have the first 10 columns only; they
+// are read with the diagnostics NaN.
+const char* kEpisodeHeaderV1 =
     "episode,return,length,mean_horizon,mean_model_error,mean_value_error,wall_seconds,steps_per_s,terminated,truncated";
+const std::string kEpisodeHeader = std::string(kEpisodeHeaderV1) + ",mean_sim_trained,value_divisor,mean_value_variance";
 
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
@@ -65,12 +68,13 @@ double median(std::vector<double> v) {
 }  // namespace
 
 std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes) {
-  std::string text = std::string(kEpisodeHeader) + "\n";
+  std::string text = kEpisodeHeader + "\n";
   for (const EpisodeMetrics& m : episodes) {
     text += std::to_string(m.episode) + ',' + num(m.return_) + ',' + std::to_string(m.length) + ',' +
             num(m.mean_horizon) + ',' + num(m.mean_model_error) + ',' + num(m.mean_value_error) + ',' +
             num(m.wall_seconds) + ',' + num(m.steps_per_second) + ',' + (m.terminated ? "1" : "0") + ',' +
-            (m.truncated ? "1" : "0") + '\n';
+            (m.truncated ? "1" : "0") + ',' + num(m.mean_sim_trained) + ',' + num(m.mean_value_divisor) + ',' +
+            num(m.mean_value_variance) + '\n';
   }
   return text;
 }
@@ -90,7 +94,10 @@ std::string episodes_jsonl(const RunSpec& run, const std::vector<EpisodeMetrics>
             ",\"mean_model_error\":" + json_num(m.mean_model_error) +
             ",\"mean_value_error\":" + json_num(m.mean_value_error) + ",\"wall_seconds\":" + json_num(m.wall_seconds) +
             ",\"steps_per_s\":" + json_num(m.steps_per_second) + ",\"terminated\":" + (m.terminated ? "true" : "false") +
-            ",\"truncated\":" + (m.truncated ? "true" : "false") + "}\n";
+            ",\"truncated\":" + (m.truncated ? "true" : "false") +
+            ",\"mean_sim_trained\":" + json_num(m.mean_sim_trained) +
+            ",\"value_divisor\":" + json_num(m.mean_value_divisor) +
+            ",\"mean_value_variance\":" + json_num(m.mean_value_variance) + "}\n";
   }
   return text;
 }
@@ -136,7 +143,14 @@ constexpr const char* kEvaluationHeader = "after_episode,index,return,length,ter
 
 std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
   std::vector<EpisodeMetrics> out;
-  for_each_csv_row(path, kEpisodeHeader, "read_episodes_csv", 10, [&](const std::vector<std::string>& c) {
+  std::string first;
+  {
+    std::ifstream in(path);
+    std::getline(in, first);
+  }
+  const bool v1 = first == kEpisodeHeaderV1;
+  for_each_csv_row(path, v1 ? std::string(kEpisodeHeaderV1) : kEpisodeHeader, "read_episodes_csv", v1 ? 10 : 13,
+                   [&](const std::vector<std::string>& c) {
     EpisodeMetrics m;
     m.episode = std::stoll(c[0]);
     m.return_ = parse_num(c[1]);
@@ -148,6 +162,11 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
     m.steps_per_second = parse_num(c[7]);
     m.terminated = c[8] == "1";
     m.truncated = c[9] == "1";
+    if (!v1) {
+      m.mean_sim_trained = parse_num(c[10]);
+      m.mean_value_divisor = parse_num(c[11]);
+      m.mean_value_variance = parse_num(c[12]);
+    }
     out.push_back(m);
   });
   return out;

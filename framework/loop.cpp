@@ -100,7 +100,7 @@ struct LoopState {
   TrainResult result;
 };
 
-constexpr int64_t kEpisodeColumns = 10, kEvaluationColumns = 6;
+constexpr int64_t kEpisodeColumns = 13, kEvaluationColumns = 6;
 
 // Metrics as float64 rows (exact: counts stay below 2^53).
 torch::Tensor pack(const std::vector<EpisodeMetrics>& episodes) {
@@ -109,7 +109,8 @@ torch::Tensor pack(const std::vector<EpisodeMetrics>& episodes) {
   for (const EpisodeMetrics& m : episodes) {
     const double row[kEpisodeColumns] = {static_cast<double>(m.episode), m.return_, static_cast<double>(m.length),
                                          m.mean_horizon, m.mean_model_error, m.mean_value_error, m.wall_seconds,
-                                         m.steps_per_second, m.terminated ? 1.0 : 0.0, m.truncated ? 1.0 : 0.0};
+                                         m.steps_per_second, m.terminated ? 1.0 : 0.0, m.truncated ? 1.0 : 0.0,
+                                         m.mean_sim_trained, m.mean_value_divisor, m.mean_value_variance};
     p = std::copy(row, row + kEpisodeColumns, p);
   }
   return t;
@@ -137,6 +138,7 @@ void unpack(const torch::Tensor& t, std::vector<EpisodeMetrics>& out) {
     m.mean_horizon = p[3], m.mean_model_error = p[4], m.mean_value_error = p[5];
     m.wall_seconds = p[6], m.steps_per_second = p[7];
     m.terminated = p[8] != 0.0, m.truncated = p[9] != 0.0;
+    m.mean_sim_trained = p[10], m.mean_value_divisor = p[11], m.mean_value_variance = p[12];
     out.push_back(m);
   }
 }
@@ -163,7 +165,11 @@ void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>
   if (archive.loading()) {
     if (!t.defined() || t.dim() != 2 || t.size(1) != columns || t.scalar_type() != torch::kFloat64) {
       throw std::runtime_error("checkpoint '" + archive.path() + "': " + key + " is not a table of " +
-                               std::to_string(columns) + " float64 columns");
+                               std::to_string(columns) + " float64 columns" +
+                               (t.defined() && t.dim() == 2 ? " (it has " + std::to_string(t.size(1)) +
+                                                                  "; a checkpoint of an older version: finish its run with "
+                                                                  "that version, or remove the file to start the run again)"
+                                                            : std::string()));
     }
     unpack(t, rows);
   }
@@ -307,7 +313,7 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     Eigen::VectorXf obs = ep == 0 ? env.reset(options.env_seed_) : env.reset();
     EpisodeMetrics m;
     m.episode = ep;
-    MeanOfEvaluated horizon, model_err, value_err;
+    MeanOfEvaluated horizon, model_err, value_err, sim_trained, divisor, value_var;
     while (true) {
       UpdateInfo u;
       StepResult r;
@@ -324,6 +330,9 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
       horizon.add(u.mean_horizon);
       model_err.add(u.mean_model_error);
       value_err.add(u.mean_value_error);
+      sim_trained.add(u.sim_trained);
+      divisor.add(u.value_divisor);
+      value_var.add(u.mean_value_variance);
       m.return_ += r.reward;
       ++m.length;
       ++total_steps;
@@ -335,6 +344,9 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     m.mean_horizon = horizon.get();
     m.mean_model_error = model_err.get();
     m.mean_value_error = value_err.get();
+    m.mean_sim_trained = sim_trained.get();
+    m.mean_value_divisor = divisor.get();
+    m.mean_value_variance = value_var.get();
     m.wall_seconds = std::chrono::duration<double>(clock::now() - start).count();
     m.steps_per_second = m.wall_seconds > 0 ? static_cast<double>(m.length) / m.wall_seconds : 0.0;
     all.push_back(m);

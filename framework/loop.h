@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -23,6 +24,11 @@ struct EpisodeMetrics {
   double wall_seconds = 0.0;   ///< wall time of the episode, learning included
   double steps_per_second = 0.0;  ///< length / wall_seconds
   bool terminated = false, truncated = false;
+  /// Diagnostics, means over the episode's learning steps of UpdateInfo's sim_trained,
+  /// value_divisor and mean_value_variance (NaN if none measured).
+  double mean_sim_trained = std::numeric_limits<double>::quiet_NaN();
+  double mean_value_divisor = std::numeric_limits<double>::quiet_NaN();
+  double mean_value_variance = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// Options for train().

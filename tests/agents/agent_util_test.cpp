@@ -7,6 +7,7 @@
 #include "framework/loop.h"
 #include "envs/cartpole.h"
 #include "envs/termination.h"
+#include "framework/horizon_rules.h"
 #include "framework/seeding.h"
 #include "models/models.h"
 
@@ -52,7 +53,46 @@ std::optional<TransitionBatch> simulated_update(const std::string& sim_update, i
   learn_from_rollout(rollout, real_batch(4), unit_shift_world(), n_rollout, g1, g2,
                      [&](const TransitionBatch& b) { got = b; }, info);
   EXPECT_EQ(info.simulated, 12);
+  // The diagnostic count is what train saw, 0 for a skipped update.
+  EXPECT_EQ(info.sim_trained, got ? static_cast<double>(got->size()) : 0.0);
+  // fixed3 samples no value variance: no divisor to report.
+  EXPECT_TRUE(std::isnan(info.value_divisor) && std::isnan(info.mean_value_variance));
   return got;
+}
+
+TEST(DynaDiagnostics, NoRolloutTrainsNothingAndReportsNaN) {
+  Rollout rollout(RolloutOptions().strategy("none"));
+  at::Generator g1 = make_generator(1), g2 = make_generator(2);
+  UpdateInfo info;
+  learn_from_rollout(rollout, real_batch(4), unit_shift_world(), 32, g1, g2, [](const TransitionBatch&) { FAIL(); },
+                     info);
+  EXPECT_EQ(info.mean_horizon, 0.0);
+  EXPECT_TRUE(std::isnan(info.sim_trained));
+}
+
+TEST(DynaDiagnostics, TheValueDivisorAndTheRawValueVarianceAreRecovered) {
+  // Two value samples 0 and 1 at every state: unbiased var_V = 0.5 everywhere. Divisor 4: the
+  // stop test sees 0.125, and the diagnostics recover 4 and 0.5. f has zero variance, so the
+  // adaptive test never fires and every row runs to its cap of 3.
+  RolloutModels world = unit_shift_world();
+  world.value_samples = [](const torch::Tensor& s, int64_t k) {
+    return torch::arange(k, torch::kFloat32).unsqueeze(1).expand({k, s.size(0)}).contiguous();
+  };
+  auto norm = std::make_unique<ReplayNormalization>(100, 2);
+  norm->set(torch::ones({2}), 4.0);
+  Rollout rollout(RolloutOptions().strategy("adaptive").particles(2), std::make_unique<AdaptiveHorizon>(3),
+                  std::move(norm));
+  at::Generator g1 = make_generator(1), g2 = make_generator(2);
+  UpdateInfo info;
+  int64_t trained = -1;
+  learn_from_rollout(rollout, real_batch(4), world, 32, g1, g2, [&](const TransitionBatch& b) { trained = b.size(); },
+                     info);
+  EXPECT_EQ(info.mean_horizon, 3.0);
+  EXPECT_EQ(trained, 12);
+  EXPECT_EQ(info.sim_trained, 12.0);
+  EXPECT_DOUBLE_EQ(info.mean_value_error, 0.125);
+  EXPECT_DOUBLE_EQ(info.value_divisor, 4.0);
+  EXPECT_DOUBLE_EQ(info.mean_value_variance, 0.5);
 }
 
 TEST(SimUpdate, FullTrainsOnWhateverWasPickedAtWeightOne) {

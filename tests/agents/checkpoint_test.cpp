@@ -75,6 +75,10 @@ void expect_same(const TrainResult& a, const TrainResult& b) {
     EXPECT_TRUE(x.mean_horizon == y.mean_horizon || (std::isnan(x.mean_horizon) && std::isnan(y.mean_horizon))) << i;
     EXPECT_TRUE(x.mean_model_error == y.mean_model_error || (std::isnan(x.mean_model_error) && std::isnan(y.mean_model_error))) << i;
     EXPECT_TRUE(x.mean_value_error == y.mean_value_error || (std::isnan(x.mean_value_error) && std::isnan(y.mean_value_error))) << i;
+    const auto same = [](double u, double v) { return u == v || (std::isnan(u) && std::isnan(v)); };
+    EXPECT_TRUE(same(x.mean_sim_trained, y.mean_sim_trained)) << i;
+    EXPECT_TRUE(same(x.mean_value_divisor, y.mean_value_divisor)) << i;
+    EXPECT_TRUE(same(x.mean_value_variance, y.mean_value_variance)) << i;
     EXPECT_EQ(x.terminated, y.terminated);
     EXPECT_EQ(x.truncated, y.truncated);
   }

@@ -37,6 +37,9 @@ std::vector<EpisodeMetrics> fake_episodes(int64_t n, double base) {
     m.steps_per_second = m.length / 0.5;
     m.terminated = e % 2 == 0;
     m.truncated = !m.terminated;
+    m.mean_sim_trained = e == 0 ? std::nan("") : 12.0 + static_cast<double>(e);
+    m.mean_value_divisor = 0.75;
+    m.mean_value_variance = 0.1;
     out.push_back(m);
   }
   return out;
@@ -74,8 +77,30 @@ TEST_F(ExperimentTest, EpisodeCsvRoundTripsExactlyIncludingNaN) {
     EXPECT_EQ(back[i].length, episodes[i].length);
     EXPECT_EQ(back[i].mean_value_error, episodes[i].mean_value_error);
     EXPECT_EQ(back[i].terminated, episodes[i].terminated);
+    EXPECT_EQ(back[i].mean_value_divisor, episodes[i].mean_value_divisor);
+    EXPECT_EQ(back[i].mean_value_variance, episodes[i].mean_value_variance);
   }
   EXPECT_TRUE(std::isnan(back[0].mean_horizon));
+  EXPECT_TRUE(std::isnan(back[0].mean_sim_trained));
+  EXPECT_EQ(back[3].mean_sim_trained, 15.0);
+}
+
+TEST_F(ExperimentTest, EpisodeCsvWithoutTheDiagnosticColumnsIsReadWithThemNaN) {
+  // The format before the diagnostics: runs completed then are aggregated with the new ones.
+  fs::create_directories(dir_);
+  const fs::path p = dir_ / "v1.csv";
+  std::ofstream(p) << "episode,return,length,mean_horizon,mean_model_error,mean_value_error,wall_seconds,"
+                      "steps_per_s,terminated,truncated\n0,21,21,nan,nan,nan,0.5,42,1,0\n1,30,30,2.5,0.125,0.25,0.5,60,1,0\n";
+  const auto back = read_episodes_csv(p.string());
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[1].return_, 30.0);
+  EXPECT_EQ(back[1].mean_value_error, 0.25);
+  EXPECT_TRUE(back[1].truncated == false && back[1].terminated);
+  EXPECT_TRUE(std::isnan(back[1].mean_sim_trained) && std::isnan(back[1].mean_value_divisor) &&
+              std::isnan(back[1].mean_value_variance));
+  // A v1 header with a v2 row is malformed, named by line.
+  std::ofstream(p, std::ios::app) << "2,30,30,2.5,0.125,0.25,0.5,60,1,0,12,1,1\n";
+  EXPECT_THROW(read_episodes_csv(p.string()), std::runtime_error);
 }
 
 TEST(EpisodesJsonl, OneObjectPerEpisodeWithNullForNonFiniteValues) {
@@ -85,10 +110,12 @@ TEST(EpisodesJsonl, OneObjectPerEpisodeWithNullForNonFiniteValues) {
   EXPECT_EQ(text,
             "{\"strategy\":\"adaptive:c=0.5\",\"seed\":3,\"episode\":0,\"return\":10,\"length\":10,"
             "\"mean_horizon\":null,\"mean_model_error\":0.125,\"mean_value_error\":0.33333333333333331,"
-            "\"wall_seconds\":0.5,\"steps_per_s\":20,\"terminated\":true,\"truncated\":false}\n"
+            "\"wall_seconds\":0.5,\"steps_per_s\":20,\"terminated\":true,\"truncated\":false,"
+            "\"mean_sim_trained\":null,\"value_divisor\":0.75,\"mean_value_variance\":0.10000000000000001}\n"
             "{\"strategy\":\"adaptive:c=0.5\",\"seed\":3,\"episode\":1,\"return\":11,\"length\":11,"
             "\"mean_horizon\":2.5,\"mean_model_error\":0.125,\"mean_value_error\":null,"
-            "\"wall_seconds\":0.5,\"steps_per_s\":22,\"terminated\":false,\"truncated\":true}\n");
+            "\"wall_seconds\":0.5,\"steps_per_s\":22,\"terminated\":false,\"truncated\":true,"
+            "\"mean_sim_trained\":13,\"value_divisor\":0.75,\"mean_value_variance\":0.10000000000000001}\n");
   EXPECT_NE(episodes_jsonl({"a\"b", 0}, episodes).find("\"a\\\"b\""), std::string::npos) << "quotes are escaped";
 }
 
