@@ -13,6 +13,7 @@ by the true error, how the test's horizon compares with the oracle's per start s
 calibration against the greedy policy's true return.
 """
 import csv
+import math
 import os
 import re
 import statistics
@@ -57,10 +58,11 @@ def t95(df):
 
 
 def seeds_needed(diffs):
-    """((z_0.975 + z_0.8) sd / |mean|)^2, rounded: the normal-approximation sample size."""
+    """((z_0.975 + z_0.8) sd / |mean|)^2 rounded up, at least 2 (a spread needs two seeds): the
+    normal-approximation sample size, which understates the seeds needed when it is small."""
     if len(diffs) < 2 or statistics.mean(diffs) == 0:
         return "n/a"
-    return str(round(((1.96 + 0.84) * statistics.stdev(diffs) / abs(statistics.mean(diffs))) ** 2))
+    return str(max(2, math.ceil(((1.96 + 0.84) * statistics.stdev(diffs) / abs(statistics.mean(diffs))) ** 2)))
 
 
 def read(path):
