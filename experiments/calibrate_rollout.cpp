@@ -184,7 +184,7 @@ int calibrate_rollout_main(int argc, char** argv) {
     options.scale = "Scale: " + std::to_string(seeds) + " seeds x " + std::to_string(episodes) + " episodes, " +
                     af.scale_text() + "." + loop_flags.scale_note();
     const auto run = [&](const RunSpec& spec, const EpisodeCallback& on_episode) {
-      const std::string dir = fs::path(run_checkpoint_path(out, spec)).parent_path().string();
+      const std::string dir = run_folder(out, spec);
       std::unique_ptr<Env> e = make_env(af.env);
       const RunRngs rngs(spec.seed);
       std::unique_ptr<Agent> a = af.make_agent(spec.strategy, *e, rngs);
@@ -227,7 +227,7 @@ int calibrate_rollout_main(int argc, char** argv) {
     // horizon counts; diverged and missing snapshots are listed.
     std::map<std::string, std::vector<std::string>> files;
     for (int64_t s = first_seed; s < first_seed + seeds; ++s) {
-      const std::string dir = fs::path(run_checkpoint_path(out, RunSpec{label, static_cast<uint64_t>(s)})).parent_path().string();
+      const std::string dir = run_folder(out, RunSpec{label, static_cast<uint64_t>(s)});
       for (const int64_t n : at) {
         if (fs::exists(calibration_failure(dir, n))) {
           spdlog::warn("seed {} episode {}: calibration diverged ({}); left out of the tables", s, n, calibration_failure(dir, n));

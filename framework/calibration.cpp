@@ -239,6 +239,7 @@ CalibrationResult calibrate(const ModelAccess& agent, const EnvFactory& make_env
     const torch::Tensor rows = s.rows.contiguous();
     const int64_t* rp = rows.data_ptr<int64_t>();
     const torch::Tensor term = s.terminal.contiguous();
+    const bool* tp = term.data_ptr<bool>();
     std::vector<int64_t> sel;        // positions in this step's active rows that are evaluated
     std::vector<Eigen::VectorXf> truth;
     for (int64_t i = 0; i < rows.size(0); ++i) {
@@ -298,7 +299,7 @@ CalibrationResult calibrate(const ModelAccess& agent, const EnvFactory& make_env
       }
       cr.evaluated = st.step;
       // A predicted terminal state ends the model's rollout after this step.
-      if (term[sel[j]].item<bool>()) env_alive[row] = 0;
+      if (tp[sel[j]]) env_alive[row] = 0;
     }
     res.steps.push_back(st);
   }
@@ -372,14 +373,11 @@ std::ostringstream csv_stream() {
 
 }  // namespace
 
-std::string calibration_steps_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                  bool header) {
+std::string calibration_steps_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values) {
   std::ostringstream os = csv_stream();
-  if (header) {
-    os << prefix(key_header)
-       << "step,rows,true_error_mean,true_error_median,model_var_mean,model_var_median,value_var_mean,spearman,"
-          "spearman_low,spearman_high,ratio_median,z2_mean,stops,stops_justified,oracle_stops\n";
-  }
+  os << prefix(key_header)
+     << "step,rows,true_error_mean,true_error_median,model_var_mean,model_var_median,value_var_mean,spearman,"
+        "spearman_low,spearman_high,ratio_median,z2_mean,stops,stops_justified,oracle_stops\n";
   for (const CalibrationStep& s : r.steps) {
     os << prefix(key_values) << s.step << "," << s.rows << "," << s.true_error_mean << "," << s.true_error_median << ","
        << s.model_var_mean << "," << s.model_var_median << "," << s.value_var_mean << "," << s.spearman.rho << ","
@@ -389,14 +387,11 @@ std::string calibration_steps_csv(const CalibrationResult& r, const std::string&
   return os.str();
 }
 
-std::string calibration_rows_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                 bool header) {
+std::string calibration_rows_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values) {
   std::ostringstream os = csv_stream();
-  if (header) {
-    os << prefix(key_header)
-       << "row,evaluated,rule_horizon,oracle_horizon,value_mean,value_var,value_var_normalized,true_return,return_steps,"
-          "return_terminated\n";
-  }
+  os << prefix(key_header)
+     << "row,evaluated,rule_horizon,oracle_horizon,value_mean,value_var,value_var_normalized,true_return,return_steps,"
+        "return_terminated\n";
   for (size_t i = 0; i < r.rows.size(); ++i) {
     const CalibrationRow& c = r.rows[i];
     os << prefix(key_values) << i << "," << c.evaluated << "," << c.rule_horizon << "," << c.oracle_horizon << ","
@@ -406,10 +401,9 @@ std::string calibration_rows_csv(const CalibrationResult& r, const std::string& 
   return os.str();
 }
 
-std::string calibration_pairs_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                  bool header) {
+std::string calibration_pairs_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values) {
   std::ostringstream os = csv_stream();
-  if (header) os << prefix(key_header) << "row,step,true_error,model_var,value_var\n";
+  os << prefix(key_header) << "row,step,true_error,model_var,value_var\n";
   for (const CalibrationPair& p : r.pairs) {
     os << prefix(key_values) << p.row << "," << p.step << "," << p.true_error << "," << p.model_var << "," << p.value_var
        << "\n";
@@ -417,10 +411,9 @@ std::string calibration_pairs_csv(const CalibrationResult& r, const std::string&
   return os.str();
 }
 
-std::string calibration_bins_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                 bool header) {
+std::string calibration_bins_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values) {
   std::ostringstream os = csv_stream();
-  if (header) os << prefix(key_header) << "kind,bin,predicted,observed,count\n";
+  os << prefix(key_header) << "kind,bin,predicted,observed,count\n";
   const auto write = [&](const char* kind, const std::vector<ReliabilityBin>& bins) {
     for (size_t i = 0; i < bins.size(); ++i) {
       os << prefix(key_values) << kind << "," << i << "," << bins[i].predicted << "," << bins[i].observed << ","
@@ -433,13 +426,11 @@ std::string calibration_bins_csv(const CalibrationResult& r, const std::string& 
 }
 
 std::string calibration_summary_csv(const CalibrationResult& r, const std::string& key_header,
-                                    const std::string& key_values, bool header) {
+                                    const std::string& key_values) {
   std::ostringstream os = csv_stream();
-  if (header) {
-    os << prefix(key_header)
-       << "rows,normalizer,particles,threshold,rule_horizon_mean,oracle_horizon_mean,stops,stops_justified,"
-          "value_spearman,value_spearman_low,value_spearman_high,value_ratio_median\n";
-  }
+  os << prefix(key_header)
+     << "rows,normalizer,particles,threshold,rule_horizon_mean,oracle_horizon_mean,stops,stops_justified,"
+        "value_spearman,value_spearman_low,value_spearman_high,value_ratio_median\n";
   double rule = 0, oracle = 0;
   for (const CalibrationRow& c : r.rows) rule += static_cast<double>(c.rule_horizon), oracle += static_cast<double>(c.oracle_horizon);
   int64_t stops = 0, justified = 0;

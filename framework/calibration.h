@@ -183,18 +183,14 @@ std::vector<ReliabilityBin> reliability_bins(const std::vector<double>& predicte
 
 /// CSV text of a result's parts, each line prefixed by `key_values` under the header
 /// `key_header` (e.g. "seed,episode" and "3,50"; both empty for none).
-std::string calibration_steps_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                  bool header = true);
-std::string calibration_rows_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                 bool header = true);
-std::string calibration_pairs_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                  bool header = true);
+std::string calibration_steps_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values);
+std::string calibration_rows_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values);
+std::string calibration_pairs_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values);
 /// Both reliability diagrams: column `kind` is "model" or "value".
-std::string calibration_bins_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values,
-                                 bool header = true);
+std::string calibration_bins_csv(const CalibrationResult& r, const std::string& key_header, const std::string& key_values);
 /// One line of whole-result figures: rows, value_spearman (with its interval), value_ratio_median,
 /// the mean rule and oracle horizons, and the fraction of rule stops that were justified.
 std::string calibration_summary_csv(const CalibrationResult& r, const std::string& key_header,
-                                    const std::string& key_values, bool header = true);
+                                    const std::string& key_values);
 
 }  // namespace ar

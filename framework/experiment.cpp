@@ -220,16 +220,20 @@ void validate_episodes(const std::vector<EpisodeMetrics>& episodes, const std::s
   }
 }
 
+std::string run_folder(const std::string& out, const RunSpec& spec) {
+  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed))).string();
+}
+
 std::string run_failure_path(const std::string& out, const RunSpec& spec) {
-  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "FAILED").string();
+  return (std::filesystem::path(run_folder(out, spec)) / "FAILED").string();
 }
 
 std::string run_checkpoint_path(const std::string& out, const RunSpec& spec) {
-  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "checkpoint.pt").string();
+  return (std::filesystem::path(run_folder(out, spec)) / "checkpoint.pt").string();
 }
 
 std::string run_csv_path(const std::string& out, const RunSpec& spec) {
-  return (std::filesystem::path(out) / spec.strategy / ("seed_" + std::to_string(spec.seed)) / "episodes.csv").string();
+  return (std::filesystem::path(run_folder(out, spec)) / "episodes.csv").string();
 }
 
 double t_quantile_975(int64_t df) {

@@ -97,6 +97,10 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path);
 /// and lengths. Throws std::runtime_error naming `path`, the line and what is wrong.
 void validate_episodes(const std::vector<EpisodeMetrics>& episodes, const std::string& path);
 
+/// `<out>/<strategy>/seed_<seed>`: a run's folder, which holds its episodes.csv and what else
+/// the run writes (checkpoint, FAILED marker, an experiment's own files such as snapshots).
+std::string run_folder(const std::string& out, const RunSpec& spec);
+
 /// `<out>/<strategy>/seed_<seed>/FAILED`: the marker of a diverged run.
 std::string run_failure_path(const std::string& out, const RunSpec& spec);
 

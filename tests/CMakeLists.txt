@@ -142,4 +142,8 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME strategy_differences.self_test
     COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/strategy_differences.py --self-test)
   set_tests_properties(strategy_differences.self_test PROPERTIES PASS_REGULAR_EXPRESSION "self-test: ok")
+  # The competence table of the no-rollout baselines (issue 15 part 5) on a synthetic folder.
+  add_test(NAME competence_table.self_test
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/competence_table.py --self-test)
+  set_tests_properties(competence_table.self_test PROPERTIES PASS_REGULAR_EXPRESSION "self-test: ok")
 endif()
