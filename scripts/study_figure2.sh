@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Issue 15 part 4b: the hypothesis of docs/results.md for normalized adaptive's late dips on
+# CartPole-v0 (the paper's setting, 20 seeds x 200 episodes): one full Adam step of the
+# simulated V update on a handful of selected transitions, rather than a noisy value divisor.
+# Every run logs the diagnostics of episodes.csv (mean_sim_trained: simulated transitions per
+# update; value_divisor and mean_value_variance: the divisor and the raw var_V separately).
+# Arms, one folder each (the switches are global flags, not strategy keys):
+#   base/          none, fixed1, adaptive, adaptive:norm=running (a moving-average divisor),
+#                  adaptive:norm=replay-rownoise (the PyTorch peer's divisor, with MC noise)
+#   sim_min16/     adaptive, --sim-update min:n=16 (skip the update below 16 transitions)
+#   sim_weight/    adaptive, --sim-update weight (loss x picked / N_rollout)
+#   fixed1_ns8/    fixed1, --rollout-samples 8 (a handful of simulated transitions, no rule)
+#   fixed1_ns4/    fixed1, --rollout-samples 4
+# The hypothesis predicts: sim_min16 and sim_weight remove the dips of adaptive (its last-40
+# return rises to none's); fixed1 with 8 or 4 samples dips like the short-horizon adaptive seeds;
+# the divisor variants do not matter. Resumable (checkpoints every 10 episodes); the binary is
+# pinned in <out>/.bin as in scripts/study_cartpole_v1.sh. Statistics: <out>/all/statistics.md.
+#   scripts/study_figure2.sh [out, default runs/study_figure2] [SEEDS, default 20]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+out="${1:-runs/study_figure2}"
+seeds="${2:-20}"
+[[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_figure2.sh: seed count '$seeds' is not a positive integer; expected e.g. 20" >&2; exit 2; }
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+bin="$out/.bin/paper_cartpole"
+if [ ! -x "$bin" ]; then
+  bash scripts/build.sh
+  mkdir -p "$out/.bin"
+  git rev-parse --short HEAD > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
+  cp build/experiments/paper_cartpole "$bin.tmp" && mv "$bin.tmp" "$bin"
+fi
+commit="$(cat "$out/.bin/commit")"
+# STUDY_EPISODES shortens every run, for a smoke test of this script only.
+episodes="${STUDY_EPISODES:-200}"
+common=(--env CartPole-v0 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
+        --plot-script "$root/experiments/plot_paper_cartpole.gp")
+
+run() {  # folder, seeds, strategies, extra flags...
+  local dir="$1" n="$2" strategies="$3" start rc=0
+  shift 3
+  start=$(date +%s)
+  "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@" > /dev/null || rc=$?
+  echo "$dir --seeds $n --strategies $strategies${*:+ $*}: $(( $(date +%s) - start )) s, exit $rc (commit $commit, end $(date -u +%FT%TZ))" \
+    >> "$out/invocations.txt"
+  # Exit 1: some runs failed (diverged; their FAILED files say why); the others stand.
+  [ "$rc" -le 1 ] || { echo "study_figure2.sh: paper_cartpole exited $rc for $dir" >&2; exit "$rc"; }
+}
+
+# Blocks of 10 seeds (the last may be smaller), every arm per block, so a stop leaves the arms
+# at the same seeds.
+for ((n = 10; n < seeds + 10; n += 10)); do
+  (( n > seeds )) && n=$seeds
+  run base "$n" none,fixed1,adaptive,adaptive:norm=running,adaptive:norm=replay-rownoise
+  run sim_min16 "$n" adaptive --sim-update min:n=16
+  run sim_weight "$n" adaptive --sim-update weight
+  run fixed1_ns8 "$n" fixed1 --rollout-samples 8
+  run fixed1_ns4 "$n" fixed1 --rollout-samples 4
+done
+
+mkdir -p "$out/all"
+for d in base sim_min16 sim_weight fixed1_ns8 fixed1_ns4; do
+  for s in "$out/$d"/*/; do
+    s="$(basename "$s")"
+    [ -n "$(ls "$out/$d/$s" | grep '^seed_' || true)" ] || continue
+    name="$s"
+    [ "$d" = base ] || name="$s@$d"
+    ln -sfn "$(realpath "$out/$d/$s")" "$out/all/$name"
+  done
+done
+window=$((episodes < 10 ? episodes : 10))
+/usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 195 --window "$window" --detect 5 \
+  --write "$out/all" --pairs "none:adaptive,adaptive@sim_min16:adaptive,adaptive@sim_weight:adaptive,\
+adaptive:norm=running:adaptive,adaptive:norm=replay-rownoise:adaptive,fixed1:fixed1@fixed1_ns8,fixed1:fixed1@fixed1_ns4" > /dev/null
+echo "study_figure2.sh: statistics in $out/all/statistics.md"
