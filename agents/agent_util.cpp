@@ -109,6 +109,20 @@ void summarize_rollout(const RolloutResult& sim, const torch::Tensor& active, Up
   info.simulated = sim.size();
 }
 
+namespace {
+
+// The value divisor and the raw value variance of a step whose rollout recorded value
+// variances (UpdateInfo's diagnostics).
+void record_value_divisor(const Rollout& rollout, UpdateInfo& info) {
+  if (!std::isfinite(info.mean_value_error)) return;
+  // Normalizers divide by a scalar: 1 / norm.value(1) recovers it without knowing which one
+  // (in float64, so that the divisor is not rounded to float32 on the way).
+  info.value_divisor = 1.0 / rollout.normalizer().value(torch::ones({1}, torch::kFloat64)).item<double>();
+  info.mean_value_variance = info.mean_value_error * info.value_divisor;
+}
+
+}  // namespace
+
 torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen) {
   return torch::randperm(n, gen, torch::kLong).narrow(0, 0, std::min(n, k));
 }
@@ -123,11 +137,7 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
   const torch::Tensor active = real.terminated.logical_not();
   const RolloutResult sim = rollout.run(real.next_states, active, models, rollout_gen);
   summarize_rollout(sim, active, info);
-  if (std::isfinite(info.mean_value_error)) {
-    // Normalizers divide by a scalar: 1 / norm.value(1) recovers it without knowing which one.
-    info.value_divisor = 1.0 / rollout.normalizer().value(torch::ones({1})).item<double>();
-    info.mean_value_variance = info.mean_value_error * info.value_divisor;
-  }
+  record_value_divisor(rollout, info);
   info.sim_trained = 0.0;
   if (sim.size() == 0) return;
   const torch::Tensor pick = pick_rows(sim.size(), n_rollout, pick_gen);
@@ -165,6 +175,7 @@ UpdateInfo dyna_update(int64_t env_step, const DynaParts& p, const std::function
     const torch::Tensor active = b.terminated.logical_not();
     const RolloutResult sim = p.rollout.run(b.next_states, active, p.models, p.rngs.dropout);
     summarize_rollout(sim, active, info);
+    record_value_divisor(p.rollout, info);
     const torch::Tensor depth = sim.expansion.depth.masked_select(active);
     info.mean_horizon = depth.numel() ? depth.to(torch::kDouble).mean().item<double>() : 0.0;
     targets.train(b, expanded_targets(b.rewards, b.terminated, sim.expansion, targets.gamma));

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Are two comparison folders the same results? Compares every <strategy>/seed_<n>/episodes.csv
-of BASE with the same file under NEW, every column but the wall-clock ones (wall_seconds,
-steps_per_s). Exit 0 when all are identical, 1 when any differs or is missing, 2 on bad input.
+of BASE with the same file under NEW, every column both files have but the wall-clock ones
+(wall_seconds, steps_per_s); columns only one side has (e.g. diagnostics added since) are named
+once and not compared. Exit 0 when all are identical, 1 when any differs or is missing, 2 on bad
+input.
 
   python3 experiments/compare_runs.py runs/before runs/after
 
@@ -11,11 +13,15 @@ if len(sys.argv) != 3 or not all(os.path.isdir(p) for p in sys.argv[1:]):
     sys.exit(print(f"compare_runs: arguments {sys.argv[1:]} are invalid; expected two comparison folders") or 2)
 base, new = sys.argv[1], sys.argv[2]
 n = diff = 0
+reported = []
 for f in sorted(glob.glob(os.path.join(base, '**/episodes.csv'), recursive=True)):
     rel = os.path.relpath(f, base); g = os.path.join(new, rel)
     if not os.path.exists(g): print('MISSING', rel); diff += 1; continue
     a = list(csv.DictReader(open(f))); b = list(csv.DictReader(open(g)))
-    keys = [k for k in a[0] if k not in ('wall_seconds', 'steps_per_s')]
+    ka = list(a[0]) if a else []; kb = list(b[0]) if b else []
+    only = sorted(set(ka) ^ set(kb))
+    if only and only != reported: print('not compared (in one side only):', ', '.join(only)); reported = only
+    keys = [k for k in ka if k in kb and k not in ('wall_seconds', 'steps_per_s')]
     same = len(a) == len(b) and all(x[k] == y[k] for x, y in zip(a, b) for k in keys)
     n += 1
     if not same: diff += 1; print('DIFF', rel)

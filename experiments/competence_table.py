@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Competence of no-rollout baselines (issue 15 part 5): per configuration folder, the mean
 greedy return of each seed's final evaluation (evaluations.csv, the last after_episode) against a
-criterion, and the training return over the last 20% of the episodes.
+criterion, and the training return over the last 20% of the episodes. A diverged run (a FAILED
+file in its folder) counts among the seeds as not meeting the criterion.
 
   python3 experiments/competence_table.py ROOT NAME=CRITERION [NAME=CRITERION ...]
   python3 experiments/competence_table.py --self-test
@@ -32,11 +33,16 @@ def table(root, configs):
         if not runs:
             die(f"'{os.path.join(root, name, 'none')}' holds no seed_<n> runs; expected a compare_agents folder "
                 "with the none strategy")
-        finals, tails, seeds = [], [], []
+        finals, tails, seeds, failed = [], [], [], []
         for d in runs:
             ev_path, ep_path = os.path.join(d, "evaluations.csv"), os.path.join(d, "episodes.csv")
-            if not (os.path.isfile(ev_path) and os.path.isfile(ep_path)):
+            if os.path.isfile(os.path.join(d, "FAILED")):
+                failed.append(seed_of(d))  # diverged: counted, and not competent
+                continue
+            if not os.path.isfile(ep_path):
                 continue  # a run still in progress
+            if not os.path.isfile(ev_path):
+                die(f"'{d}' has no evaluations.csv; expected runs made with --eval-every")
             ev = list(csv.DictReader(open(ev_path)))
             if not ev:
                 die(f"'{ev_path}' has no evaluation; expected runs made with --eval-every")
@@ -48,7 +54,9 @@ def table(root, configs):
         if not finals:
             die(f"'{os.path.join(root, name)}' has no complete run yet")
         met = sum(f >= criterion for f in finals)
-        rows.append(f"| {name} | >= {criterion:g} | {met} of {len(finals)} | {' '.join(f'{f:.0f}' for f in finals)} | "
+        n = len(finals) + len(failed)
+        diverged = f" ({len(failed)} diverged: seeds {', '.join(map(str, failed))})" if failed else ""
+        rows.append(f"| {name} | >= {criterion:g} | {met} of {n}{diverged} | {' '.join(f'{f:.0f}' for f in finals)} | "
                     f"{statistics.mean(finals):.1f} | {statistics.median(finals):.1f} | {statistics.mean(tails):.1f} |")
     return ("| configuration | criterion (final greedy evaluation) | seeds meeting it | final greedy return per seed "
             "| mean | median | training return, last 20% (mean) |\n|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
@@ -72,6 +80,11 @@ def self_test():
         text = table(d, [("cfg", -100.0)])
         row = "| cfg | >= -100 | 1 of 2 | -90 -150 | -120.0 | -120.0 | -150.0 |"
         assert row in text, text
+        # A diverged run counts among the seeds, as not meeting the criterion.
+        os.makedirs(os.path.join(d, "cfg", "none", "seed_3"))
+        open(os.path.join(d, "cfg", "none", "seed_3", "FAILED"), "w").write("diverged\n")
+        text = table(d, [("cfg", -100.0)])
+        assert "| cfg | >= -100 | 1 of 3 (1 diverged: seeds 3) | -90 -150 |" in text, text
     print("competence_table self-test: ok")
 
 

@@ -36,10 +36,14 @@ done
 mkdir -p "$out"
 for name in "${order[@]}"; do
   start=$(date +%s)
+  rc=0
   # shellcheck disable=SC2086
   build/experiments/compare_agents ${args[$name]} --strategies none --eval-episodes 5 --jobs 2 --no-plots \
-    --log-level warn --out "$out/$name" > /dev/null
-  echo "$name: $(( $(date +%s) - start )) s (commit $(git rev-parse --short HEAD), $(date -u +%FT%TZ))" >> "$out/invocations.txt"
+    --log-level warn --out "$out/$name" > /dev/null || rc=$?
+  echo "$name: $(( $(date +%s) - start )) s, exit $rc (commit $(git describe --always --dirty), $(date -u +%FT%TZ))" \
+    >> "$out/invocations.txt"
+  # Exit 1: some runs diverged (their FAILED files say why); the table counts them as not competent.
+  [ "$rc" -le 1 ] || exit "$rc"
 done
 tables=()
 for name in "${order[@]}"; do tables+=("$name=${criterion[${name%%_*}]}"); done

@@ -10,7 +10,8 @@
 #   1. adaptive, seeds 0-9, each preset; the matched mean horizon m of each preset, written once
 #      to <out>/<preset>/matched_horizon.txt: adaptive's simulated transitions kept per start
 #      state, averaged over the learning steps of those 10 runs (each episode's mean weighted by
-#      its length), rounded to 2 decimals. Later seeds use the same m.
+#      its length), rounded to 2 decimals; a diverged seed is left out (matched_horizon_source.txt
+#      says which seeds were used). Later seeds use the same m.
 #   2. the primary arms in blocks of 10 seeds (0-9 of both presets, then 10-19, ...) up to SEEDS,
 #      so that a stop leaves both presets at the same seeds;
 #   3. the extras, into <out>/<preset>_extras, in blocks of 10 up to EXTRA_SEEDS;
@@ -39,7 +40,7 @@ bin="$out/.bin/paper_cartpole"
 if [ ! -x "$bin" ]; then
   bash scripts/build.sh
   mkdir -p "$out/.bin"
-  git rev-parse --short HEAD > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
+  git describe --always --dirty > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
   cp build/experiments/paper_cartpole "$bin.tmp" && mv "$bin.tmp" "$bin"
 fi
 commit="$(cat "$out/.bin/commit")"
@@ -58,26 +59,41 @@ run() {  # preset, folder, seeds, strategies
   [ "$rc" -le 1 ] || { echo "study_cartpole_v1.sh: paper_cartpole exited $rc for $2" >&2; exit "$rc"; }
 }
 
-matched() {  # preset -> m, computed once from adaptive seeds 0-9
+matched() {  # preset -> m, computed once from adaptive seeds 0-9 (a failure stops the script)
   local f="$out/$1/matched_horizon.txt"
   if [ ! -s "$f" ]; then
-    /usr/bin/python3 - "$out/$1/adaptive" > "$f.tmp" <<'PY'
-import csv, glob, math, os, sys
+    /usr/bin/python3 - "$out/$1/adaptive" 20 > "$f.tmp" 2> "$out/$1/matched_horizon_source.txt" <<'PY' || {
+import csv, math, os, sys
+folder, cap = sys.argv[1], int(sys.argv[2])
 num = den = 0.0
-runs = sorted(glob.glob(os.path.join(sys.argv[1], "seed_*", "episodes.csv")))
-seeds = sorted(int(p.split(os.sep)[-2].split("_")[1]) for p in runs)
-if seeds != list(range(10)):
-    sys.exit(f"matched horizon: expected the adaptive runs of seeds 0-9 under {sys.argv[1]}, found {seeds}")
-for p in runs:
-    for r in csv.DictReader(open(p)):
+used, failed = [], []
+for seed in range(10):
+    run = os.path.join(folder, f"seed_{seed}")
+    if os.path.isfile(os.path.join(run, "FAILED")):
+        failed.append(seed)  # diverged: no horizon to measure
+        continue
+    path = os.path.join(run, "episodes.csv")
+    if not os.path.isfile(path):
+        sys.exit(f"matched horizon: adaptive seed {seed} under {folder} is neither complete nor failed")
+    used.append(seed)
+    for r in csv.DictReader(open(path)):
         h = float(r["mean_horizon"])
         if not math.isnan(h):
             num += h * int(r["length"])
             den += int(r["length"])
 if den == 0:
-    sys.exit(f"matched horizon: the adaptive runs under {sys.argv[1]} have no learning step")
-print(f"{num / den:.2f}")
+    sys.exit(f"matched horizon: the adaptive runs under {folder} have no learning step")
+m = round(num / den, 2)
+if not 0 < m < cap:
+    sys.exit(f"matched horizon: {m} is outside (0, {cap}), which random-stop:mean accepts")
+print(f"{m:.2f}")
+print(f"from adaptive seeds {', '.join(map(str, used))}" + (f"; diverged, left out: {', '.join(map(str, failed))}" if failed else ""),
+      file=sys.stderr)
 PY
+      rm -f "$f.tmp"
+      cat "$out/$1/matched_horizon_source.txt" >&2
+      return 1
+    }
     mv "$f.tmp" "$f"
   fi
   cat "$f"

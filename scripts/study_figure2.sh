@@ -27,7 +27,7 @@ bin="$out/.bin/paper_cartpole"
 if [ ! -x "$bin" ]; then
   bash scripts/build.sh
   mkdir -p "$out/.bin"
-  git rev-parse --short HEAD > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
+  git describe --always --dirty > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
   cp build/experiments/paper_cartpole "$bin.tmp" && mv "$bin.tmp" "$bin"
 fi
 commit="$(cat "$out/.bin/commit")"

@@ -71,15 +71,16 @@ TEST(DynaDiagnostics, NoRolloutTrainsNothingAndReportsNaN) {
 }
 
 TEST(DynaDiagnostics, TheValueDivisorAndTheRawValueVarianceAreRecovered) {
-  // Two value samples 0 and 1 at every state: unbiased var_V = 0.5 everywhere. Divisor 4: the
-  // stop test sees 0.125, and the diagnostics recover 4 and 0.5. f has zero variance, so the
-  // adaptive test never fires and every row runs to its cap of 3.
+  // Two value samples 0 and 1 at every state: unbiased var_V = 0.5 everywhere. Divisor 3: the
+  // stop test sees 1/6, and the diagnostics recover 3 (to double precision: a float32 detour
+  // would be off by ~1e-7) and 0.5. f has zero variance, so the adaptive test never fires and
+  // every row runs to its cap of 3.
   RolloutModels world = unit_shift_world();
   world.value_samples = [](const torch::Tensor& s, int64_t k) {
     return torch::arange(k, torch::kFloat32).unsqueeze(1).expand({k, s.size(0)}).contiguous();
   };
   auto norm = std::make_unique<ReplayNormalization>(100, 2);
-  norm->set(torch::ones({2}), 4.0);
+  norm->set(torch::ones({2}), 3.0);
   Rollout rollout(RolloutOptions().strategy("adaptive").particles(2), std::make_unique<AdaptiveHorizon>(3),
                   std::move(norm));
   at::Generator g1 = make_generator(1), g2 = make_generator(2);
@@ -90,9 +91,9 @@ TEST(DynaDiagnostics, TheValueDivisorAndTheRawValueVarianceAreRecovered) {
   EXPECT_EQ(info.mean_horizon, 3.0);
   EXPECT_EQ(trained, 12);
   EXPECT_EQ(info.sim_trained, 12.0);
-  EXPECT_DOUBLE_EQ(info.mean_value_error, 0.125);
-  EXPECT_DOUBLE_EQ(info.value_divisor, 4.0);
-  EXPECT_DOUBLE_EQ(info.mean_value_variance, 0.5);
+  EXPECT_NEAR(info.mean_value_error, 0.5 / 3.0, 1e-7);  // float32 value samples
+  EXPECT_DOUBLE_EQ(info.value_divisor, 3.0);
+  EXPECT_NEAR(info.mean_value_variance, 0.5, 1e-7);
 }
 
 TEST(SimUpdate, FullTrainsOnWhateverWasPickedAtWeightOne) {
