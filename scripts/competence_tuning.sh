@@ -5,7 +5,8 @@
 # evaluation of 5 episodes after every 20th training episode on a separately seeded env.
 #   Dyna-Q, Acrobot-v1, 200 episodes (the first look's 100 never reached the goal greedily):
 #     defaults; a slower target copy (1000 steps); a wider Q (128); a smaller Q learning rate
-#     (5e-4); faster exploration decay (0.9 per episode); a larger batch (64).
+#     (5e-4); faster exploration decay (0.9 per episode); a larger batch (64). Round 2: the
+#     wider Q with the smaller learning rate, a still wider Q (256), the wider Q for 300 episodes.
 #   DDPG, Pendulum-v1, 100 episodes (the first look's 60 met -200 in 6 of 10 seeds).
 # Resumable (each main resumes its folder). Then the table of competence_table.py.
 #   scripts/competence_tuning.sh [out root, default runs/competence_tuning] [config names...]
@@ -24,11 +25,16 @@ declare -A args=(
   [dynaq_Acrobot-v1_qlr5e-4]="--agent dynaq:q_lr=0.0005 ${acrobot[*]}"
   [dynaq_Acrobot-v1_eps0.9]="--agent dynaq:eps_decay=0.9 ${acrobot[*]}"
   [dynaq_Acrobot-v1_batch64]="--agent dynaq:batch=64 ${acrobot[*]}"
+  # Round 2, from round 1's best (the wider Q; the smaller learning rate had the best seeds).
+  [dynaq_Acrobot-v1_q128_qlr5e-4]="--agent dynaq:q_hidden=128:q_lr=0.0005 ${acrobot[*]}"
+  [dynaq_Acrobot-v1_q256]="--agent dynaq:q_hidden=256 ${acrobot[*]}"
+  [dynaq_Acrobot-v1_q128_300ep]="--agent dynaq:q_hidden=128 --env Acrobot-v1 --episodes 300 --seeds 5 --eval-every 20"
   [ddpg_Pendulum-v1_100ep]="--agent ddpg --env Pendulum-v1 --episodes 100 --seeds 10 --eval-every 20"
 )
 declare -A criterion=([dynaq]=-100 [ddpg]=-200)
 order=(dynaq_Acrobot-v1_defaults dynaq_Acrobot-v1_target1000 dynaq_Acrobot-v1_q128 dynaq_Acrobot-v1_qlr5e-4
-       dynaq_Acrobot-v1_eps0.9 dynaq_Acrobot-v1_batch64 ddpg_Pendulum-v1_100ep)
+       dynaq_Acrobot-v1_eps0.9 dynaq_Acrobot-v1_batch64 dynaq_Acrobot-v1_q128_qlr5e-4 dynaq_Acrobot-v1_q256
+       dynaq_Acrobot-v1_q128_300ep ddpg_Pendulum-v1_100ep)
 [ $# -gt 0 ] && order=("$@")
 for name in "${order[@]}"; do
   [ -n "${args[$name]:-}" ] || { echo "competence_tuning.sh: configuration '$name' is unknown; expected one of ${!args[*]}" >&2; exit 2; }
