@@ -29,12 +29,16 @@ declare -A args=(
   [dynaq_Acrobot-v1_q128_qlr5e-4]="--agent dynaq:q_hidden=128:q_lr=0.0005 ${acrobot[*]}"
   [dynaq_Acrobot-v1_q256]="--agent dynaq:q_hidden=256 ${acrobot[*]}"
   [dynaq_Acrobot-v1_q128_300ep]="--agent dynaq:q_hidden=128 --env Acrobot-v1 --episodes 300 --seeds 5 --eval-every 20"
+  # Confirmation of the chosen configuration on 10 seeds not used for tuning (100-109). The rule
+  # (docs/results.md): the best median training return over the last 20%, the cheaper of two
+  # within 1 point (q256 -92.3, q128 with lr 5e-4 -92.8: the latter).
+  [dynaq_Acrobot-v1_q128_qlr5e-4_confirm]="--agent dynaq:q_hidden=128:q_lr=0.0005 --env Acrobot-v1 --episodes 200 --seeds 10 --first-seed 100 --eval-every 20"
   [ddpg_Pendulum-v1_100ep]="--agent ddpg --env Pendulum-v1 --episodes 100 --seeds 10 --eval-every 20"
 )
 declare -A criterion=([dynaq]=-100 [ddpg]=-200)
 order=(dynaq_Acrobot-v1_defaults dynaq_Acrobot-v1_target1000 dynaq_Acrobot-v1_q128 dynaq_Acrobot-v1_qlr5e-4
        dynaq_Acrobot-v1_eps0.9 dynaq_Acrobot-v1_batch64 dynaq_Acrobot-v1_q128_qlr5e-4 dynaq_Acrobot-v1_q256
-       dynaq_Acrobot-v1_q128_300ep ddpg_Pendulum-v1_100ep)
+       dynaq_Acrobot-v1_q128_300ep dynaq_Acrobot-v1_q128_qlr5e-4_confirm ddpg_Pendulum-v1_100ep)
 [ $# -gt 0 ] && order=("$@")
 for name in "${order[@]}"; do
   [ -n "${args[$name]:-}" ] || { echo "competence_tuning.sh: configuration '$name' is unknown; expected one of ${!args[*]}" >&2; exit 2; }
