@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Competence of no-rollout baselines (issue 15 part 5): per configuration folder, the mean
 greedy return of each seed's final evaluation (evaluations.csv, the last after_episode) against a
-criterion, and the training return over the last 20% of the episodes. A diverged run (a FAILED
+criterion, and the training return over the last 20% of the episodes against the same criterion
+(counts, per seed, mean, median). A diverged run (a FAILED
 file in its folder) counts among the seeds as not meeting the criterion.
 
   python3 experiments/competence_table.py ROOT NAME=CRITERION [NAME=CRITERION ...]
@@ -56,10 +57,13 @@ def table(root, configs):
         met = sum(f >= criterion for f in finals)
         n = len(finals) + len(failed)
         diverged = f" ({len(failed)} diverged: seeds {', '.join(map(str, failed))})" if failed else ""
+        met_t = sum(t >= criterion for t in tails)
         rows.append(f"| {name} | >= {criterion:g} | {met} of {n}{diverged} | {' '.join(f'{f:.0f}' for f in finals)} | "
-                    f"{statistics.mean(finals):.1f} | {statistics.median(finals):.1f} | {statistics.mean(tails):.1f} |")
-    return ("| configuration | criterion (final greedy evaluation) | seeds meeting it | final greedy return per seed "
-            "| mean | median | training return, last 20% (mean) |\n|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+                    f"{statistics.mean(finals):.1f} | {statistics.median(finals):.1f} | {met_t} of {n} | "
+                    f"{' '.join(f'{t:.0f}' for t in tails)} | {statistics.mean(tails):.1f} | {statistics.median(tails):.1f} |")
+    return ("| configuration | criterion | final greedy evaluation: seeds meeting it | per seed | mean | median "
+            "| training return, last 20%: seeds meeting it | per seed | mean | median |\n"
+            "|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
 
 
 def self_test():
@@ -78,7 +82,7 @@ def self_test():
                 f.write("episode,return\n" + "".join(f"{e},{-300 if e < 8 else tail}\n" for e in range(10)))
         os.makedirs(os.path.join(d, "cfg", "none", "seed_2"))  # a run in progress: skipped
         text = table(d, [("cfg", -100.0)])
-        row = "| cfg | >= -100 | 1 of 2 | -90 -150 | -120.0 | -120.0 | -150.0 |"
+        row = "| cfg | >= -100 | 1 of 2 | -90 -150 | -120.0 | -120.0 | 1 of 2 | -100 -200 | -150.0 | -150.0 |"
         assert row in text, text
         # A diverged run counts among the seeds, as not meeting the criterion.
         os.makedirs(os.path.join(d, "cfg", "none", "seed_3"))
