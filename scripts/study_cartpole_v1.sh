@@ -14,9 +14,13 @@
 #      says which seeds were used). Later seeds use the same m.
 #   2. the primary arms in blocks of 10 seeds (0-9 of both presets, then 10-19, ...) up to SEEDS,
 #      so that a stop leaves both presets at the same seeds;
+#      After the first block: the other rules of docs/rollout-rules.md (mbpo, macura, m2ac,
+#      infoprop, steve) at their documented defaults, seeds 0-9, --preset defaults (issue 15
+#      part 4d, the CartPole-v1 column of the rule laboratory);
 #   3. the extras, into <out>/<preset>_extras, in blocks of 10 up to EXTRA_SEEDS;
 #   4. <out>/all: a symlink per arm, <strategy>@<preset>, and the corrected statistics
-#      (experiments/strategy_differences.py --report) of each preset and between presets.
+#      (experiments/strategy_differences.py --report) of each preset and between presets;
+#      <out>/rules: the rule laboratory's arms at seeds 0-9, each against none and random-stop.
 # Each invocation appends its wall seconds to <out>/invocations.txt. The binary is built and
 # copied to <out>/.bin on the first invocation and used by every later one (its commit in
 # <out>/.bin/commit): remove <out>/.bin only together with the runs it made.
@@ -102,8 +106,13 @@ PY
 for p in "${presets[@]}"; do run "$p" "$out/$p" 10 adaptive; done
 declare -A primary
 for p in "${presets[@]}"; do primary[$p]="none,fixed1,fixed5,adaptive,random-stop:mean=$(matched "$p")"; done
+# The other rules of docs/rollout-rules.md, each at its documented defaults (issue 15 part 4d,
+# the CartPole-v1 column of the rule laboratory), 10 seeds under --preset defaults, into the same
+# folder, so that they are compared with the primary arms' runs of the same seeds and binary.
+rules="mbpo,macura,m2ac,infoprop,steve"
 for ((n = 10; n <= seeds; n += 10)); do
   for p in "${presets[@]}"; do run "$p" "$out/$p" "$n" "${primary[$p]}"; done
+  if [ "$n" -eq 10 ]; then run defaults "$out/defaults" 10 "$rules"; fi
 done
 for ((n = 10; n <= extra_seeds; n += 10)); do
   for p in "${presets[@]}"; do run "$p" "$out/${p}_extras" "$n" fixed2,fixed3,fixed10,adaptive-unnorm; done
@@ -129,8 +138,23 @@ for p in "${presets[@]}"; do
   /usr/bin/python3 experiments/strategy_differences.py "$out/$p" "${stats[@]}" --write "$out/$p" \
     --pairs "adaptive:none,fixed1:none,fixed5:none,$rs:none,adaptive:$rs,adaptive:fixed1,adaptive:fixed5" > /dev/null
 done
+# The rule laboratory's CartPole column: every rule against none and against random-stop (Holm
+# over the 16 pairs of each metric), on the seeds all of them have (0-9), in <out>/rules.
+rs="random-stop:mean=$(matched defaults)"
+mkdir -p "$out/rules"
+pairs=""
+for s in none fixed1 fixed5 adaptive "$rs" ${rules//,/ }; do
+  [ -d "$out/defaults/$s" ] || continue
+  mkdir -p "$out/rules/$s"
+  for k in $(seq 0 9); do
+    if [ -d "$out/defaults/$s/seed_$k" ]; then ln -sfn "$(realpath "$out/defaults/$s/seed_$k")" "$out/rules/$s/seed_$k"; fi
+  done
+  [ "$s" = none ] || pairs+="$s:none,"
+  [ "$s" = none ] || [ "$s" = "$rs" ] || pairs+="$s:$rs,"
+done
+/usr/bin/python3 experiments/strategy_differences.py "$out/rules" "${stats[@]}" --write "$out/rules" --pairs "${pairs%,}" > /dev/null
 pairs=""
 for s in none fixed1 fixed5 adaptive; do pairs+="$s@paper:$s@defaults,"; done
 pairs+="random-stop:mean=$(matched paper)@paper:random-stop:mean=$(matched defaults)@defaults"
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/all" --pairs "$pairs" > /dev/null
-echo "study_cartpole_v1.sh: statistics in $out/{defaults,paper,all}/statistics.md"
+echo "study_cartpole_v1.sh: statistics in $out/{defaults,paper,all,rules}/statistics.md"
