@@ -109,17 +109,21 @@ struct BadRow : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// Reads the CSV at `path` whose first line must be `header`, handing each further line's cells
-// (exactly `cells` of them) to `row`. Whatever `row` throws is reported as
+// Reads the CSV at `path` whose first line must be one of `headers` (the formats a file may have
+// been written in), handing each further line's cells (exactly as many as that header has) and the
+// index of the header matched to `row`. Whatever `row` throws is reported as
 // "<who>: '<path>' line N: <problem>": a BadRow's text, else "malformed (<what>)".
-void for_each_csv_row(const std::string& path, const std::string& header, const std::string& who, size_t cells,
-                      const std::function<void(const std::vector<std::string>&)>& row) {
+void for_each_csv_row(const std::string& path, const std::vector<std::string>& headers, const std::string& who,
+                      const std::function<void(const std::vector<std::string>&, size_t)>& row) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(who + ": cannot open '" + path + "'");
   std::string line;
-  if (!std::getline(in, line) || line != header) {
+  const bool got = static_cast<bool>(std::getline(in, line));
+  const auto format = static_cast<size_t>(std::find(headers.begin(), headers.end(), line) - headers.begin());
+  if (!got || format == headers.size()) {
     throw std::runtime_error(who + ": '" + path + "' line 1 is not the expected header");
   }
+  const size_t cells = split(headers[format]).size();
   int64_t line_no = 1;
   while (std::getline(in, line)) {
     ++line_no;
@@ -127,7 +131,7 @@ void for_each_csv_row(const std::string& path, const std::string& header, const 
     try {
       const std::vector<std::string> c = split(line);
       if (c.size() != cells) throw std::invalid_argument("expected " + std::to_string(cells) + " cells");
-      row(c);
+      row(c, format);
     } catch (const BadRow& e) {
       problem = e.what();
     } catch (const std::exception& e) {
@@ -143,14 +147,8 @@ constexpr const char* kEvaluationHeader = "after_episode,index,return,length,ter
 
 std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
   std::vector<EpisodeMetrics> out;
-  std::string first;
-  {
-    std::ifstream in(path);
-    std::getline(in, first);
-  }
-  const bool v1 = first == kEpisodeHeaderV1;
-  for_each_csv_row(path, v1 ? std::string(kEpisodeHeaderV1) : kEpisodeHeader, "read_episodes_csv", v1 ? 10 : 13,
-                   [&](const std::vector<std::string>& c) {
+  for_each_csv_row(path, {kEpisodeHeader, kEpisodeHeaderV1}, "read_episodes_csv",
+                   [&](const std::vector<std::string>& c, size_t format) {
     EpisodeMetrics m;
     m.episode = std::stoll(c[0]);
     m.return_ = parse_num(c[1]);
@@ -162,7 +160,7 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
     m.steps_per_second = parse_num(c[7]);
     m.terminated = c[8] == "1";
     m.truncated = c[9] == "1";
-    if (!v1) {
+    if (format == 0) {
       m.mean_sim_trained = parse_num(c[10]);
       m.mean_value_divisor = parse_num(c[11]);
       m.mean_value_variance = parse_num(c[12]);
@@ -183,7 +181,7 @@ std::string evaluations_csv(const std::vector<EvaluationMetrics>& evaluations) {
 
 std::vector<EvaluationMetrics> read_evaluations_csv(const std::string& path) {
   std::vector<EvaluationMetrics> out;
-  for_each_csv_row(path, kEvaluationHeader, "read_evaluations_csv", 6, [&](const std::vector<std::string>& c) {
+  for_each_csv_row(path, {kEvaluationHeader}, "read_evaluations_csv", [&](const std::vector<std::string>& c, size_t) {
     EvaluationMetrics m;
     m.after_episode = std::stoll(c[0]);
     m.index = std::stoll(c[1]);
