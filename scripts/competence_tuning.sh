@@ -44,16 +44,12 @@ for name in "${order[@]}"; do
   [ -n "${args[$name]:-}" ] || { echo "competence_tuning.sh: configuration '$name' is unknown; expected one of ${!args[*]}" >&2; exit 2; }
 done
 mkdir -p "$out"
+source scripts/study_lib.sh
 for name in "${order[@]}"; do
-  start=$(date +%s)
-  rc=0
+  # Exit 1 (some runs diverged) goes on: the table counts them as not competent.
   # shellcheck disable=SC2086
-  build/experiments/compare_agents ${args[$name]} --strategies none --eval-episodes 5 --jobs 2 --no-plots \
-    --log-level warn --out "$out/$name" > /dev/null || rc=$?
-  echo "$name: $(( $(date +%s) - start )) s, exit $rc (commit $(git describe --always --dirty), $(date -u +%FT%TZ))" \
-    >> "$out/invocations.txt"
-  # Exit 1: some runs diverged (their FAILED files say why); the table counts them as not competent.
-  [ "$rc" -le 1 ] || exit "$rc"
+  logged_run "$out" "$name" build/experiments/compare_agents ${args[$name]} --strategies none --eval-episodes 5 \
+    --jobs 2 --no-plots --log-level warn --out "$out/$name"
 done
 tables=()
 for name in "${order[@]}"; do tables+=("$name=${criterion[${name%%_*}]}"); done

@@ -37,75 +37,28 @@ for v in "$seeds" "$extra_seeds"; do
     exit 2
   }
 done
+source scripts/study_lib.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-# The study's binary is pinned: built and copied on the first invocation only, so every run of
-# the study, over however many sessions, is computed by the same code whatever lands meanwhile.
+pin_binary "$out" paper_cartpole
 bin="$out/.bin/paper_cartpole"
-if [ ! -x "$bin" ]; then
-  bash scripts/build.sh
-  mkdir -p "$out/.bin"
-  git describe --always --dirty > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
-  cp build/experiments/paper_cartpole "$bin.tmp" && mv "$bin.tmp" "$bin"
-fi
-commit="$(cat "$out/.bin/commit")"
 # STUDY_EPISODES shortens every run, for a smoke test of this script only.
-common=(--env CartPole-v1 --episodes "${STUDY_EPISODES:-100}" --jobs 2 --checkpoint-every 10 --log-level warn
+episodes="${STUDY_EPISODES:-100}"
+common=(--env CartPole-v1 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
         --plot-script "$root/experiments/plot_paper_cartpole.gp")
 presets=(defaults paper)
 
 run() {  # preset, folder, seeds, strategies
-  local start rc=0
-  start=$(date +%s)
-  "$bin" "${common[@]}" --preset "$1" --seeds "$3" --strategies "$4" --out "$2" > /dev/null || rc=$?
-  echo "$2 --seeds $3 --strategies $4: $(( $(date +%s) - start )) s, exit $rc (commit $commit, end $(date -u +%FT%TZ))" \
-    >> "$out/invocations.txt"
-  # Exit 1: some runs failed (diverged; their FAILED files say why); the others stand.
-  [ "$rc" -le 1 ] || { echo "study_cartpole_v1.sh: paper_cartpole exited $rc for $2" >&2; exit "$rc"; }
-}
-
-matched() {  # preset -> m, computed once from adaptive seeds 0-9 (a failure stops the script)
-  local f="$out/$1/matched_horizon.txt"
-  if [ ! -s "$f" ]; then
-    /usr/bin/python3 - "$out/$1/adaptive" 20 > "$f.tmp" 2> "$out/$1/matched_horizon_source.txt" <<'PY' || {
-import csv, math, os, sys
-folder, cap = sys.argv[1], int(sys.argv[2])
-num = den = 0.0
-used, failed = [], []
-for seed in range(10):
-    run = os.path.join(folder, f"seed_{seed}")
-    if os.path.isfile(os.path.join(run, "FAILED")):
-        failed.append(seed)  # diverged: no horizon to measure
-        continue
-    path = os.path.join(run, "episodes.csv")
-    if not os.path.isfile(path):
-        sys.exit(f"matched horizon: adaptive seed {seed} under {folder} is neither complete nor failed")
-    used.append(seed)
-    for r in csv.DictReader(open(path)):
-        h = float(r["mean_horizon"])
-        if not math.isnan(h):
-            num += h * int(r["length"])
-            den += int(r["length"])
-if den == 0:
-    sys.exit(f"matched horizon: the adaptive runs under {folder} have no learning step")
-m = round(num / den, 2)
-if not 0 < m < cap:
-    sys.exit(f"matched horizon: {m} is outside (0, {cap}), which random-stop:mean accepts")
-print(f"{m:.2f}")
-print(f"from adaptive seeds {', '.join(map(str, used))}" + (f"; diverged, left out: {', '.join(map(str, failed))}" if failed else ""),
-      file=sys.stderr)
-PY
-      rm -f "$f.tmp"
-      cat "$out/$1/matched_horizon_source.txt" >&2
-      return 1
-    }
-    mv "$f.tmp" "$f"
-  fi
-  cat "$f"
+  logged_run "$out" "$2 --seeds $3 --strategies $4" "$bin" "${common[@]}" --preset "$1" --seeds "$3" --strategies "$4" --out "$2"
 }
 
 for p in "${presets[@]}"; do run "$p" "$out/$p" 10 adaptive; done
+declare -A rs
+for p in "${presets[@]}"; do
+  matched_horizon "$out/$p" 10 20
+  rs[$p]="random-stop:mean=$matched"
+done
 declare -A primary
-for p in "${presets[@]}"; do primary[$p]="none,fixed1,fixed5,adaptive,random-stop:mean=$(matched "$p")"; done
+for p in "${presets[@]}"; do primary[$p]="none,fixed1,fixed5,adaptive,${rs[$p]}"; done
 # The other rules of docs/rollout-rules.md, each at its documented defaults (issue 15 part 4d,
 # the CartPole-v1 column of the rule laboratory), 10 seeds under --preset defaults, into the same
 # folder, so that they are compared with the primary arms' runs of the same seeds and binary.
@@ -131,30 +84,29 @@ for p in "${presets[@]}"; do
     done
   done
 done
-episodes="${STUDY_EPISODES:-100}"
 stats=(--report --threshold 475 --window $((episodes < 10 ? episodes : 10)) --detect 25)
 for p in "${presets[@]}"; do
-  rs="random-stop:mean=$(matched "$p")"
+  r="${rs[$p]}"
   /usr/bin/python3 experiments/strategy_differences.py "$out/$p" "${stats[@]}" --write "$out/$p" \
-    --pairs "adaptive:none,fixed1:none,fixed5:none,$rs:none,adaptive:$rs,adaptive:fixed1,adaptive:fixed5" > /dev/null
+    --pairs "adaptive:none,fixed1:none,fixed5:none,$r:none,adaptive:$r,adaptive:fixed1,adaptive:fixed5" > /dev/null
 done
 # The rule laboratory's CartPole column: every rule against none and against random-stop (Holm
 # over the 16 pairs of each metric), on the seeds all of them have (0-9), in <out>/rules.
-rs="random-stop:mean=$(matched defaults)"
+r="${rs[defaults]}"
 mkdir -p "$out/rules"
 pairs=""
-for s in none fixed1 fixed5 adaptive "$rs" ${rules//,/ }; do
+for s in none fixed1 fixed5 adaptive "$r" ${rules//,/ }; do
   [ -d "$out/defaults/$s" ] || continue
   mkdir -p "$out/rules/$s"
   for k in $(seq 0 9); do
     if [ -d "$out/defaults/$s/seed_$k" ]; then ln -sfn "$(realpath "$out/defaults/$s/seed_$k")" "$out/rules/$s/seed_$k"; fi
   done
   [ "$s" = none ] || pairs+="$s:none,"
-  [ "$s" = none ] || [ "$s" = "$rs" ] || pairs+="$s:$rs,"
+  [ "$s" = none ] || [ "$s" = "$r" ] || pairs+="$s:$r,"
 done
 /usr/bin/python3 experiments/strategy_differences.py "$out/rules" "${stats[@]}" --write "$out/rules" --pairs "${pairs%,}" > /dev/null
 pairs=""
 for s in none fixed1 fixed5 adaptive; do pairs+="$s@paper:$s@defaults,"; done
-pairs+="random-stop:mean=$(matched paper)@paper:random-stop:mean=$(matched defaults)@defaults"
+pairs+="${rs[paper]}@paper:${rs[defaults]}@defaults"
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/all" --pairs "$pairs" > /dev/null
 echo "study_cartpole_v1.sh: statistics in $out/{defaults,paper,all,rules}/statistics.md"

@@ -22,29 +22,20 @@ cd "$root"
 out="${1:-runs/study_figure2}"
 seeds="${2:-20}"
 [[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_figure2.sh: seed count '$seeds' is not a positive integer; expected e.g. 20" >&2; exit 2; }
+source scripts/study_lib.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+pin_binary "$out" paper_cartpole
 bin="$out/.bin/paper_cartpole"
-if [ ! -x "$bin" ]; then
-  bash scripts/build.sh
-  mkdir -p "$out/.bin"
-  git describe --always --dirty > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
-  cp build/experiments/paper_cartpole "$bin.tmp" && mv "$bin.tmp" "$bin"
-fi
-commit="$(cat "$out/.bin/commit")"
 # STUDY_EPISODES shortens every run, for a smoke test of this script only.
 episodes="${STUDY_EPISODES:-200}"
 common=(--env CartPole-v0 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
         --plot-script "$root/experiments/plot_paper_cartpole.gp")
 
 run() {  # folder, seeds, strategies, extra flags...
-  local dir="$1" n="$2" strategies="$3" start rc=0
+  local dir="$1" n="$2" strategies="$3"
   shift 3
-  start=$(date +%s)
-  "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@" > /dev/null || rc=$?
-  echo "$dir --seeds $n --strategies $strategies${*:+ $*}: $(( $(date +%s) - start )) s, exit $rc (commit $commit, end $(date -u +%FT%TZ))" \
-    >> "$out/invocations.txt"
-  # Exit 1: some runs failed (diverged; their FAILED files say why); the others stand.
-  [ "$rc" -le 1 ] || { echo "study_figure2.sh: paper_cartpole exited $rc for $dir" >&2; exit "$rc"; }
+  logged_run "$out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
+    "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@"
 }
 
 # Blocks of 10 seeds (the last may be smaller), every arm per block, so a stop leaves the arms

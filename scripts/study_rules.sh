@@ -29,75 +29,26 @@ declare -A detect=([acrobot]=10 [pendulum]=20)
 for e in "${envs[@]}"; do
   [ -n "${flags[$e]:-}" ] || { echo "study_rules.sh: env '$e' is unknown; expected acrobot or pendulum" >&2; exit 2; }
 done
+source scripts/study_lib.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 # STUDY_EPISODES and STUDY_SEEDS shorten the study, for a smoke test of this script only.
 seeds="${STUDY_SEEDS:-10}"
+pin_binary "$out" compare_agents
 bin="$out/.bin/compare_agents"
-if [ ! -x "$bin" ]; then
-  bash scripts/build.sh
-  mkdir -p "$out/.bin"
-  git describe --always --dirty > "$out/.bin/commit" 2>/dev/null || echo unknown > "$out/.bin/commit"
-  cp build/experiments/compare_agents "$bin.tmp" && mv "$bin.tmp" "$bin"
-fi
-commit="$(cat "$out/.bin/commit")"
 
 run() {  # folder, strategies, extra flags...
-  local dir="$1" strategies="$2" start rc=0
+  local dir="$1" strategies="$2"
   shift 2
-  start=$(date +%s)
-  "$bin" "$@" --seeds "$seeds" --strategies "$strategies" --jobs 2 --checkpoint-every 10 --log-level warn \
-    --plot-script "$root/experiments/plot_returns.gp" --out "$out/$dir" > /dev/null || rc=$?
-  echo "$dir --strategies $strategies $*: $(( $(date +%s) - start )) s, exit $rc (commit $commit, end $(date -u +%FT%TZ))" \
-    >> "$out/invocations.txt"
-  # Exit 1: some runs failed (diverged; their FAILED files say why); the others stand.
-  [ "$rc" -le 1 ] || { echo "study_rules.sh: compare_agents exited $rc for $dir" >&2; exit "$rc"; }
-}
-
-matched() {  # env folder -> m from adaptive seeds 0-9 (diverged seeds left out; a failure stops the script)
-  local f="$out/$1/matched_horizon.txt"
-  if [ ! -s "$f" ]; then
-    /usr/bin/python3 - "$out/$1/adaptive" 20 "$seeds" > "$f.tmp" 2> "$out/$1/matched_horizon_source.txt" <<'PY' || {
-import csv, math, os, sys
-folder, cap, seeds = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-num = den = 0.0
-used, failed = [], []
-for seed in range(seeds):
-    run = os.path.join(folder, f"seed_{seed}")
-    if os.path.isfile(os.path.join(run, "FAILED")):
-        failed.append(seed)
-        continue
-    path = os.path.join(run, "episodes.csv")
-    if not os.path.isfile(path):
-        sys.exit(f"matched horizon: adaptive seed {seed} under {folder} is neither complete nor failed")
-    used.append(seed)
-    for r in csv.DictReader(open(path)):
-        h = float(r["mean_horizon"])
-        if not math.isnan(h):
-            num += h * int(r["length"])
-            den += int(r["length"])
-if den == 0:
-    sys.exit(f"matched horizon: the adaptive runs under {folder} have no learning step")
-m = round(num / den, 2)
-if not 0 < m < cap:
-    sys.exit(f"matched horizon: {m} is outside (0, {cap}), which random-stop:mean accepts")
-print(f"{m:.2f}")
-print(f"from adaptive seeds {', '.join(map(str, used))}" + (f"; diverged, left out: {', '.join(map(str, failed))}" if failed else ""),
-      file=sys.stderr)
-PY
-      rm -f "$f.tmp"
-      cat "$out/$1/matched_horizon_source.txt" >&2
-      return 1
-    }
-    mv "$f.tmp" "$f"
-  fi
-  cat "$f"
+  logged_run "$out" "$dir --strategies $strategies $*" "$bin" "$@" --seeds "$seeds" --strategies "$strategies" --jobs 2 \
+    --checkpoint-every 10 --log-level warn --plot-script "$root/experiments/plot_returns.gp" --out "$out/$dir"
 }
 
 rules="mbpo,macura,m2ac,infoprop,steve"
 for e in "${envs[@]}"; do
   # shellcheck disable=SC2086
   run "$e" adaptive ${flags[$e]}
-  rs="random-stop:mean=$(matched "$e")"
+  matched_horizon "$out/$e" "$seeds" 20
+  rs="random-stop:mean=$matched"
   # shellcheck disable=SC2086
   run "$e" "none,fixed1,fixed5,adaptive,$rs,$rules" ${flags[$e]}
   if [ "$e" = acrobot ]; then

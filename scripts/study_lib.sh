@@ -1,0 +1,45 @@
+# Shared pieces of the study scripts (sourced from the repository root, not run): a pinned
+# binary, a logged invocation, and random-stop's matched mean horizon.
+
+# pin_binary OUT NAME: makes OUT/.bin/NAME, built and copied from build/experiments on the first
+# call only (its commit in OUT/.bin/commit), so that a study spread over sessions is computed by
+# one code version whatever lands meanwhile. Remove OUT/.bin only together with the runs it made.
+pin_binary() {
+  local bin="$1/.bin/$2"
+  [ -x "$bin" ] && return 0
+  bash scripts/build.sh
+  mkdir -p "$1/.bin"
+  git describe --always --dirty > "$1/.bin/commit" 2>/dev/null || echo unknown > "$1/.bin/commit"
+  cp "build/experiments/$2" "$bin.tmp" && mv "$bin.tmp" "$bin"
+}
+
+# logged_run OUT LABEL COMMAND...: runs COMMAND (its stdout discarded) and appends "LABEL: <s> s,
+# exit <rc> (commit <c>, end <UTC time>)" to OUT/invocations.txt, <c> being the pinned binary's
+# commit (OUT/.bin/commit) or else the checkout's. Exit 1 (some runs failed: their FAILED files
+# say why; the others stand) goes on; any other failure stops the script.
+logged_run() {
+  local out="$1" label="$2" start rc=0 commit
+  shift 2
+  start=$(date +%s)
+  "$@" > /dev/null || rc=$?
+  commit="$(cat "$out/.bin/commit" 2>/dev/null || git describe --always --dirty 2>/dev/null || echo unknown)"
+  echo "$label: $(( $(date +%s) - start )) s, exit $rc (commit $commit, end $(date -u +%FT%TZ))" >> "$out/invocations.txt"
+  [ "$rc" -le 1 ] || { echo "$(basename "$0"): $label exited $rc" >&2; exit "$rc"; }
+}
+
+# matched_horizon FOLDER SEEDS CAP: sets `matched` to random-stop's mean matched to
+# FOLDER/adaptive's seeds 0 .. SEEDS-1 (experiments/matched_horizon.py), computed once and kept in
+# FOLDER/matched_horizon.txt (the seeds it came from in matched_horizon_source.txt), so that later
+# seeds use the same label. A failure stops the script.
+matched_horizon() {
+  local f="$1/matched_horizon.txt"
+  if [ ! -s "$f" ]; then
+    /usr/bin/python3 experiments/matched_horizon.py "$1/adaptive" "$2" "$3" > "$f.tmp" 2> "$1/matched_horizon_source.txt" || {
+      cat "$1/matched_horizon_source.txt" >&2
+      rm -f "$f.tmp" "$1/matched_horizon_source.txt"
+      exit 2
+    }
+    mv "$f.tmp" "$f"
+  fi
+  matched="$(cat "$f")"
+}
