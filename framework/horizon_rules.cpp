@@ -276,6 +276,23 @@ void RunningNormalization::on_env_step(int64_t, const ReplayBuffer& replay,
   value_var_ = seen_ == 2 ? decay_ * a * dv * dv : decay_ * (value_var_ + a * dv * dv);
 }
 
+FrozenNormalization::FrozenNormalization(std::unique_ptr<VarianceNormalizer> inner, int64_t after)
+    : inner_(std::move(inner)), after_(after) {
+  if (!inner_) throw std::invalid_argument("FrozenNormalization: the normalizer to freeze is not set");
+  if (!inner_->refreshing()) {
+    throw std::invalid_argument("FrozenNormalization: normalizer '" + inner_->name() +
+                                "' never refreshes, so freezing it does nothing; expected a refreshing one "
+                                "(replay, replay-rownoise, running)");
+  }
+  if (after < 1) fail("FrozenNormalization", "after", after, ">= 1");
+}
+
+void FrozenNormalization::on_env_step(int64_t env_step, const ReplayBuffer& replay,
+                                      const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
+                                      int64_t particles, at::Generator& gen) {
+  if (env_step <= after_) inner_->on_env_step(env_step, replay, value_samples, particles, gen);
+}
+
 SteveRule::SteveRule(int64_t h) : h_(h) {
   if (h < 1) fail("steve", "h", h, ">= 1");
 }
@@ -296,6 +313,7 @@ int64_t rule_cap(const Params& p, const RuleContext& context) {
 
 std::vector<ParamSpec> add_rule_keys(std::vector<ParamSpec> keys, const std::string& default_norm) {
   keys.push_back({"norm", default_norm, "variance normalizer: none, replay, replay-rownoise, running or value-space"});
+  keys.push_back({"freeze", "", "env step after which the normalizer's divisors stay fixed (a refreshing normalizer only; default: never)"});
   return keys;
 }
 
@@ -446,7 +464,11 @@ std::unique_ptr<VarianceNormalizer> make_normalizer(const std::string& strategy_
     for (const std::string& n : normalizer_registry().names()) names += (names.empty() ? "" : ", ") + n;
     p.fail("norm", "one of: " + names);
   }
-  return normalizer_registry().make(norm, options);
+  std::unique_ptr<VarianceNormalizer> n = normalizer_registry().make(norm, options);
+  if (!p.given("freeze")) return n;
+  const int64_t after = p.integer("freeze", 1, int64_t{1} << 50);
+  if (!n->refreshing()) p.fail("freeze", "no freeze key: norm=" + norm + " never refreshes (freeze needs replay, replay-rownoise or running)");
+  return std::make_unique<FrozenNormalization>(std::move(n), after);
 }
 
 std::string canonical_strategy(const std::string& label, const RuleContext& context) {

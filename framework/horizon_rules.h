@@ -35,7 +35,7 @@ using NormalizerRegistry = Registry<VarianceNormalizer, const RolloutOptions&>;
 HorizonRuleRegistry& horizon_rule_registry();
 /// Normalizers by name ("none", "replay", "replay-rownoise", "running", "value-space").
 NormalizerRegistry& normalizer_registry();
-/// `keys` plus the keys the Rollout reads from every rule label (`norm`).
+/// `keys` plus the keys the Rollout reads from every rule label (`norm`, `freeze`).
 std::vector<ParamSpec> add_rule_keys(std::vector<ParamSpec> keys, const std::string& default_norm = "replay");
 
 /// The `cap` key of a rule label (an integer in [1, 10^6]) or, when not given, the context's
@@ -219,6 +219,7 @@ class RunningNormalization final : public VarianceNormalizer {
   /// decay in (0, 1).
   explicit RunningNormalization(double decay);
   std::string name() const override { return "running"; }
+  bool refreshing() const override { return true; }
   torch::Tensor model(const torch::Tensor& var) const override;
   torch::Tensor value(const torch::Tensor& var) const override;
   void on_env_step(int64_t env_step, const ReplayBuffer& replay,
@@ -233,6 +234,32 @@ class RunningNormalization final : public VarianceNormalizer {
   int64_t seen_ = 0;
   torch::Tensor state_mean_, state_var_;  // [D] double
   double value_mean_ = 0.0, value_var_ = 1.0;
+};
+
+/// A refreshing normalizer frozen after env step `after`: refreshes pass through while
+/// env_step <= after, then its divisors stay as they were (the rule key `freeze`; issue 15 part
+/// 4b's test of whether the divisor's movement drives the horizon). Checkpoints are the inner
+/// normalizer's. Throws std::invalid_argument when `inner` is null, does not refresh
+/// (VarianceNormalizer::refreshing), or after < 1.
+class FrozenNormalization final : public VarianceNormalizer {
+ public:
+  FrozenNormalization(std::unique_ptr<VarianceNormalizer> inner, int64_t after);
+  std::string name() const override { return inner_->name(); }
+  torch::Tensor model(const torch::Tensor& var) const override { return inner_->model(var); }
+  torch::Tensor value(const torch::Tensor& var) const override { return inner_->value(var); }
+  bool model_in_value_units() const override { return inner_->model_in_value_units(); }
+  bool refreshing() const override { return true; }
+  void serialize(StateArchive& archive) override { inner_->serialize(archive); }
+  void on_env_step(int64_t env_step, const ReplayBuffer& replay,
+                   const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
+                   int64_t particles, at::Generator& gen) override;
+  /// The last env step whose refresh passes through.
+  int64_t after() const { return after_; }
+  const VarianceNormalizer& inner() const { return *inner_; }
+
+ private:
+  std::unique_ptr<VarianceNormalizer> inner_;
+  int64_t after_;
 };
 
 }  // namespace ar

@@ -85,6 +85,9 @@ class VarianceNormalizer {
   /// (and model()) the variance over the K particles of V's mean at each particle, [n, 1],
   /// instead of f's per-dimension variance [n, D] (the value-space normalizer).
   virtual bool model_in_value_units() const { return false; }
+  /// Whether on_env_step changes the divisors (a data-dependent normalizer): only such a
+  /// normalizer can be frozen (the rule key `freeze`). Default: false.
+  virtual bool refreshing() const { return false; }
   /// Checkpoint state: what the normalizer keeps across env steps (its divisors, counters).
   /// Default: nothing. A normalizer with such state must override it, or a run resumed from a
   /// checkpoint is not the uninterrupted run.
@@ -118,6 +121,7 @@ class ReplayNormalization final : public VarianceNormalizer {
   /// every >= 1, sample_size >= 2; else std::invalid_argument naming the field.
   ReplayNormalization(int64_t every, int64_t sample_size, bool row_noise = false);
   std::string name() const override { return row_noise_ ? "replay-rownoise" : "replay"; }
+  bool refreshing() const override { return true; }
   torch::Tensor model(const torch::Tensor& var) const override;
   torch::Tensor value(const torch::Tensor& var) const override;
   void on_env_step(int64_t env_step, const ReplayBuffer& replay,

@@ -395,5 +395,56 @@ TEST(RunningNormalization, TracksExponentialMovingVariances) {
   EXPECT_THROW(RunningNormalization(1.0), std::invalid_argument);
 }
 
+TEST(FrozenNormalization, RefreshesUntilItsStepThenKeepsTheDivisors) {
+  // The running normalizer of the test above, frozen after env step 10: up to step 10 it is the
+  // unfrozen one exactly; afterwards its divisors stay those of step 10 while the unfrozen one's
+  // keep moving.
+  ReplayBuffer replay(ReplayOptions(2).capacity(64));
+  auto value = [](const torch::Tensor& s, int64_t k) { return s.select(1, 0).unsqueeze(0).expand({k, s.size(0)}); };
+  RunningNormalization moving(0.9);
+  FrozenNormalization frozen(std::make_unique<RunningNormalization>(0.9), 10);
+  at::Generator g = make_generator(0);
+  double at_ten = 0;
+  for (int i = 0; i < 30; ++i) {
+    replay.add((Eigen::VectorXf(2) << static_cast<float>(i * i), 3.0f).finished(), 0, 0, Eigen::VectorXf::Zero(2),
+               false, false);
+    moving.on_env_step(i + 1, replay, value, 4, g);
+    frozen.on_env_step(i + 1, replay, value, 4, g);
+    const double d = 1.0 / frozen.value(torch::ones({1}, torch::kFloat64)).item<double>();
+    if (i + 1 <= 10) {
+      EXPECT_EQ(d, moving.value_variance()) << "step " << i + 1;
+      at_ten = d;
+    } else {
+      EXPECT_EQ(d, at_ten) << "step " << i + 1;
+    }
+  }
+  EXPECT_GT(moving.value_variance(), 2 * at_ten);  // the unfrozen divisor did move on
+  EXPECT_EQ(frozen.name(), "running");
+  // The rule key: freeze wraps the label's normalizer; canonical labels keep it; a normalizer
+  // that never refreshes cannot be frozen, and the error names the key and the value.
+  Rollout r = rollout("adaptive:freeze=5000");
+  const auto* f = dynamic_cast<const FrozenNormalization*>(&r.normalizer());
+  ASSERT_NE(f, nullptr);
+  EXPECT_EQ(f->after(), 5000);
+  EXPECT_EQ(f->inner().name(), "replay");
+  EXPECT_EQ(canonical_strategy("adaptive:freeze=5000"), "adaptive:freeze=5000");
+  EXPECT_EQ(canonical_strategy("adaptive:freeze=50:norm=running"), "adaptive:norm=running:freeze=50");
+  EXPECT_EQ(dynamic_cast<const FrozenNormalization*>(&rollout("adaptive").normalizer()), nullptr);
+  auto message = [](const std::string& label) {
+    try {
+      rollout(label);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("adaptive:norm=none:freeze=5").find("freeze = '5'"), std::string::npos)
+      << message("adaptive:norm=none:freeze=5");
+  EXPECT_NE(message("adaptive:norm=value-space:freeze=5").find("never refreshes"), std::string::npos);
+  EXPECT_NE(message("adaptive:freeze=0").find("freeze = '0'"), std::string::npos) << message("adaptive:freeze=0");
+  EXPECT_THROW(FrozenNormalization(std::make_unique<NoNormalization>(), 5), std::invalid_argument);
+  EXPECT_THROW(FrozenNormalization(std::make_unique<RunningNormalization>(0.9), 0), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ar
