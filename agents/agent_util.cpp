@@ -1,5 +1,7 @@
 #include "agents/agent_util.h"
 
+#include "framework/replay.h"
+
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -97,6 +99,21 @@ torch::Tensor observation_tensor(const Eigen::VectorXf& o) {
   return torch::from_blob(const_cast<float*>(o.data()), {1, o.size()}, torch::kFloat32).clone();
 }
 
+torch::Tensor observation_batch(const std::vector<Eigen::VectorXf>& observations) {
+  if (observations.empty()) throw std::invalid_argument("observation_batch: no observations; expected at least one");
+  const auto d = observations.front().size();
+  torch::Tensor out = torch::empty({static_cast<int64_t>(observations.size()), d}, torch::kFloat32);
+  float* p = out.data_ptr<float>();
+  for (size_t i = 0; i < observations.size(); ++i, p += d) {
+    if (observations[i].size() != d) {
+      throw std::invalid_argument("observation_batch: observation " + std::to_string(i) + " has " +
+                                  std::to_string(observations[i].size()) + " values; expected " + std::to_string(d));
+    }
+    std::copy(observations[i].data(), observations[i].data() + d, p);
+  }
+  return out;
+}
+
 void summarize_rollout(const RolloutResult& sim, const torch::Tensor& active, UpdateInfo& info) {
   auto finite_mean = [](const torch::Tensor& t) {
     const torch::Tensor f = t.masked_select(torch::isfinite(t));
@@ -129,7 +146,8 @@ torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen) {
 
 void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const RolloutModels& models,
                         int64_t n_rollout, at::Generator& rollout_gen, at::Generator& pick_gen,
-                        const std::function<void(const TransitionBatch&)>& train, UpdateInfo& info) {
+                        const std::function<void(const TransitionBatch&)>& train, UpdateInfo& info,
+                        const ReplayBuffer* replay) {
   if (rollout.rule().max_horizon() == 0) {
     info.mean_horizon = 0.0;
     return;
@@ -145,6 +163,15 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
   const SimUpdate& update = rollout.sim_update();
   if (update.mode == SimUpdate::Mode::kMin && m < update.min_count) return;
   info.sim_trained = static_cast<double>(m);
+  const int64_t reference = rollout.options().novelty_reference_;
+  if (replay != nullptr && reference > 0) {
+    // Read-only: no generator is drawn, so the run is the same with the diagnostic off.
+    info.novelty = nearest_replay_distance(*replay, sim.next_states.index_select(0, pick), reference).mean().item<double>();
+    const torch::Tensor real_next = real.next_states.index({active});
+    if (real_next.size(0) > 0) {
+      info.real_novelty = nearest_replay_distance(*replay, real_next, reference).mean().item<double>();
+    }
+  }
   const double weight = update.mode == SimUpdate::Mode::kWeight ? static_cast<double>(m) / static_cast<double>(n_rollout) : 1.0;
   const torch::Tensor terminal = sim.terminal.index_select(0, pick);
   train(TransitionBatch{sim.states.index_select(0, pick), sim.actions.index_select(0, pick),
@@ -183,7 +210,8 @@ UpdateInfo dyna_update(int64_t env_step, const DynaParts& p, const std::function
   }
   train_real(b);
   // Lines 13-19: roll out from the sampled s', train on N_rollout simulated transitions.
-  learn_from_rollout(p.rollout, b, p.models, p.rollout_samples, p.rngs.dropout, p.rngs.replay, train_simulated, info);
+  learn_from_rollout(p.rollout, b, p.models, p.rollout_samples, p.rngs.dropout, p.rngs.replay, train_simulated, info,
+                     &p.replay);
   return info;
 }
 

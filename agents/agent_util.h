@@ -70,6 +70,9 @@ void check_sim_update(const RolloutOptions& rollout, int64_t rollout_samples, co
 
 /// An observation [D] as a float32 tensor [1, D] (a copy).
 torch::Tensor observation_tensor(const Eigen::VectorXf& observation);
+/// Observations, each [D], as one float32 batch [P, D]. Throws std::invalid_argument when
+/// there are none or their sizes differ.
+torch::Tensor observation_batch(const std::vector<Eigen::VectorXf>& observations);
 
 /// Fills info.mean_horizon (mean over the active start rows), mean_model_error,
 /// mean_value_error (means of the finite recorded values) and simulated from a rollout.
@@ -84,10 +87,13 @@ torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen);
 /// them to `train` as a TransitionBatch (terminated = predicted terminal, truncated = false).
 /// The rollout's sim_update_ decides the update: "full" always trains (weight 1), "min:n=N"
 /// skips it when fewer than N were picked, "weight" sets the batch's weight to picked / n_rollout.
-/// Draws the rollout from `rollout_gen`, the pick from `pick_gen`.
+/// Draws the rollout from `rollout_gen`, the pick from `pick_gen`. With `replay` set and the
+/// rollout's novelty_reference_ > 0 it also fills info.novelty (the picked transitions' s') and
+/// info.real_novelty (the real batch's non-terminal s') against that replay, drawing nothing.
 void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const RolloutModels& models,
                         int64_t n_rollout, at::Generator& rollout_gen, at::Generator& pick_gen,
-                        const std::function<void(const TransitionBatch&)>& train, UpdateInfo& info);
+                        const std::function<void(const TransitionBatch&)>& train, UpdateInfo& info,
+                        const ReplayBuffer* replay = nullptr);
 
 /// What the shared Dyna step (dyna_update) works on: an agent's model learner, rollout, replay,
 /// rollout callbacks, generators and batch sizes. References: the agent owns them all.

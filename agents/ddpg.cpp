@@ -197,6 +197,15 @@ Action DdpgAgent::act(const Eigen::VectorXf& observation) {
   return continuous_action(a);
 }
 
+std::vector<Action> DdpgAgent::greedy_probe(const std::vector<Eigen::VectorXf>& states, uint64_t) {
+  // The actor is deterministic: nothing to draw.
+  const torch::Tensor mean = policy(observation_batch(states));
+  check_finite(mean, "actor actions");
+  std::vector<Action> out;
+  for (int64_t i = 0; i < mean.size(0); ++i) out.push_back(continuous_action(torch::max(torch::min(mean[i], high_), low_)));
+  return out;
+}
+
 void DdpgAgent::observe(const Transition& t) {
   replay_.add(t.observation, Eigen::VectorXf(t.action.value.cast<float>()), t.reward, t.next_observation, t.terminated,
               t.truncated);

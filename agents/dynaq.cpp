@@ -116,6 +116,16 @@ Action DynaQAgent::act_greedy(const Eigen::VectorXf& observation) {
   return Action::discrete(q.argmax(1).item<int64_t>());
 }
 
+std::vector<Action> DynaQAgent::greedy_probe(const std::vector<Eigen::VectorXf>& states, uint64_t) {
+  // Q's mean is deterministic: nothing to draw.
+  const torch::Tensor q = q_values(observation_batch(states));
+  check_finite(q, "Q values");
+  const torch::Tensor best = q.argmax(1).contiguous();
+  std::vector<Action> out;
+  for (int64_t i = 0; i < best.size(0); ++i) out.push_back(Action::discrete(best.data_ptr<int64_t>()[i]));
+  return out;
+}
+
 void DynaQAgent::observe(const Transition& t) {
   replay_.add(t.observation, t.action.index, t.reward, t.next_observation, t.terminated, t.truncated);
 }

@@ -72,6 +72,8 @@ class DynaQAgent final : public Agent {
   bool has_greedy() const override { return true; }
   /// No exploration; draws (if any) from RunRngs::evaluation only.
   Action act_greedy(const Eigen::VectorXf& observation) override;
+  bool has_greedy_probe() const override { return true; }
+  std::vector<Action> greedy_probe(const std::vector<Eigen::VectorXf>& states, uint64_t seed) override;
   void observe(const Transition& transition) override;
   UpdateInfo update() override;
   bool can_checkpoint() const override { return true; }

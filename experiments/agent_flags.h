@@ -24,6 +24,8 @@ struct AgentFlags {
   std::string agent_label = "dynaq", env_id, uncertainty = "dropout", value_uncertainty = "dropout";
   int64_t particles = 10, max_horizon = 20;
   int64_t model_hidden = ModelLearnerConfig{}.hidden;
+  /// RolloutOptions::novelty_reference_ (the main sets it from LoopFlags::novelty_reference).
+  int64_t novelty_reference = 0;
   SwitchFlags sw;
 
   // After resolve(): the canonical agent label, its registered name, the canonical env id and
@@ -96,7 +98,8 @@ struct AgentFlags {
                            .particles(particles)
                            .max_horizon(max_horizon)
                            .termination(sw.termination)
-                           .sim_update(sw.sim_update);
+                           .sim_update(sw.sim_update)
+                           .novelty_reference(novelty_reference);
     r.validate();
     return r;
   }

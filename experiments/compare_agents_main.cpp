@@ -58,6 +58,7 @@ int compare_agents_main(int argc, char** argv) {
     configure_logging(log_level);
     configure_threads(1);
     af.resolve(app);
+    af.novelty_reference = loop_flags.novelty_reference;
     const std::string& agent = af.agent;
     const std::string& agent_name = af.agent_name;
     const std::string& env = af.env;

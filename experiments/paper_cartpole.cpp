@@ -64,6 +64,7 @@ int main(int argc, char** argv) {
     ar::configure_threads(1);
     sw.resolve(app);
     sw.apply(c, rf);
+    rf.novelty_reference = loop_flags.novelty_reference;
     // Validate everything before any run starts or any file is written.
     const std::vector<std::string> strategies = ar::parse_strategy_list(strategies_text);
     const auto config_for = [&](const std::string& strategy) {

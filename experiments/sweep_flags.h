@@ -46,10 +46,13 @@ struct SweepFlags {
 };
 
 /// The loop options of every run: --eval-every N and --eval-episodes M (greedy evaluation
-/// episodes, train_and_evaluate) and --checkpoint-every C (checkpoints in the run folder).
+/// episodes, train_and_evaluate), --checkpoint-every C (checkpoints in the run folder), and the
+/// diagnostics --probe-states P (LoopOptions::probe_states_) and --novelty-reference R
+/// (RolloutOptions::novelty_reference_: the main copies it into its rollout options).
 struct LoopFlags {
   int64_t every = 0, episodes = LoopOptions{}.eval_episodes_;
   int64_t checkpoint_every = 0;
+  int64_t probe_states = 0, novelty_reference = 0;
 
   void add(CLI::App& app) {
     app.add_option("--eval-every", every,
@@ -66,6 +69,17 @@ struct LoopFlags {
                    "run is complete); 0: none (a checkpoint on disk is still resumed from)")
         ->capture_default_str()
         ->check(CLI::Range(int64_t{0}, int64_t{10000000}));
+    app.add_option("--probe-states", probe_states,
+                   "diagnostic: the greedy policy's change per episode on this many fixed probe states (random-action "
+                   "states of the env, the same for every strategy of a seed), episodes.csv column policy_change; 0: off")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{100000}));
+    app.add_option("--novelty-reference", novelty_reference,
+                   "diagnostic: distance of the simulated s' trained on (and of the real batch's s') to the nearest of this "
+                   "many replay states, in replay standard deviations, episodes.csv columns mean_novelty and "
+                   "mean_real_novelty; 0: off")
+        ->capture_default_str()
+        ->check(CLI::Range(int64_t{0}, int64_t{1000000}));
   }
   /// The loop options of a run with seed generators `rngs` and `episodes` training episodes,
   /// checkpointing to (and resuming from) `checkpoint_path` (run_checkpoint_path).
@@ -79,19 +93,25 @@ struct LoopFlags {
         .checkpoint_every(checkpoint_every)
         .checkpoint_path(checkpoint_path)
         // run_comparison removes it once the run's CSVs are on disk.
-        .remove_checkpoint(false);
+        .remove_checkpoint(false)
+        .probe_states(probe_states)
+        .probe_seed(rngs.probe_seed);
   }
   /// For the summary's scale line: what evaluation ran (empty when none).
   std::string scale_note() const {
     return every > 0 ? " Greedy evaluation: " + std::to_string(episodes) + " episodes after training episodes " +
                            std::to_string(every) + ", " + std::to_string(2 * every) + ", ..." : "";
   }
-  /// config.txt lines, only when evaluating (folders made without evaluation resume unchanged).
+  /// config.txt lines, only when evaluating or diagnosing (folders made without them resume
+  /// unchanged).
   std::string config_lines() const {
-    return every > 0 ? "eval_every " + std::to_string(every) + "\neval_episodes " + std::to_string(episodes) + "\n" : "";
+    std::string s = every > 0 ? "eval_every " + std::to_string(every) + "\neval_episodes " + std::to_string(episodes) + "\n" : "";
+    if (probe_states > 0) s += "probe_states " + std::to_string(probe_states) + "\n";
+    if (novelty_reference > 0) s += "novelty_reference " + std::to_string(novelty_reference) + "\n";
+    return s;
   }
-  /// Throws std::invalid_argument when evaluating with an agent that has no greedy policy, or
-  /// checkpointing with one that cannot checkpoint.
+  /// Throws std::invalid_argument when evaluating with an agent that has no greedy policy,
+  /// probing with one that has no greedy probe, or checkpointing with one that cannot checkpoint.
   void check(const Agent& agent) const {
     if (checkpoint_every > 0 && !agent.can_checkpoint()) {
       throw std::invalid_argument("--checkpoint-every " + std::to_string(checkpoint_every) + " needs an agent that checkpoints, which '" +
@@ -100,6 +120,10 @@ struct LoopFlags {
     if (every > 0 && !agent.has_greedy()) {
       throw std::invalid_argument("--eval-every " + std::to_string(every) + " needs a greedy policy, which agent '" +
                                   agent.name() + "' does not have (Agent::act_greedy); expected --eval-every 0");
+    }
+    if (probe_states > 0 && !agent.has_greedy_probe()) {
+      throw std::invalid_argument("--probe-states " + std::to_string(probe_states) + " needs a greedy probe, which agent '" +
+                                  agent.name() + "' does not have (Agent::greedy_probe); expected --probe-states 0");
     }
   }
   /// One run: train() without evaluation, train_and_evaluate on a second instance of the env with.

@@ -20,6 +20,8 @@ struct RolloutFlags {
   int64_t particles, max_horizon, normalize_every, normalize_samples;
   double normalize_decay;
   std::string termination, sim_update;
+  /// RolloutOptions::novelty_reference_ (the main sets it from LoopFlags::novelty_reference).
+  int64_t novelty_reference;
 
   explicit RolloutFlags(const RolloutOptions& o = RolloutOptions())
       : particles(o.particles_),
@@ -28,7 +30,8 @@ struct RolloutFlags {
         normalize_samples(o.normalize_samples_),
         normalize_decay(o.normalize_decay_),
         termination(o.termination_),
-        sim_update(o.sim_update_) {}
+        sim_update(o.sim_update_),
+        novelty_reference(o.novelty_reference_) {}
 
   // The options of `label` with these numbers; throws std::invalid_argument on a bad label or value.
   RolloutOptions options_for(const std::string& label) const {
@@ -40,7 +43,8 @@ struct RolloutFlags {
                            .normalize_samples(normalize_samples)
                            .normalize_decay(normalize_decay)
                            .termination(termination)
-                           .sim_update(sim_update);
+                           .sim_update(sim_update)
+                           .novelty_reference(novelty_reference);
     o.validate();
     return o;
   }

@@ -11,6 +11,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace ar {
 
@@ -61,6 +62,12 @@ struct UpdateInfo {
   double value_divisor = std::numeric_limits<double>::quiet_NaN();
   /// The raw value variance behind mean_value_error: mean_value_error x value_divisor.
   double mean_value_variance = std::numeric_limits<double>::quiet_NaN();
+  /// Novelty of the simulated transitions trained on (RolloutOptions::record_novelty_): the mean
+  /// over them of the distance from s' to the nearest reference replay state, in units of the
+  /// replay's per-dimension standard deviation (nearest_replay_distance); real_novelty is the
+  /// same for the real batch's s', the baseline. NaN when not recorded or nothing was trained on.
+  double novelty = std::numeric_limits<double>::quiet_NaN();
+  double real_novelty = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// A learner the shared loop drives (acme's Actor, with learning folded into update()).
@@ -80,6 +87,18 @@ class Agent {
   virtual UpdateInfo update() = 0;
   /// Whether act_greedy is implemented (evaluation episodes need it).
   virtual bool has_greedy() const { return false; }
+  /// Whether greedy_probe is implemented (the loop's policy-change diagnostic needs it).
+  virtual bool has_greedy_probe() const { return false; }
+  /// The greedy policy's actions at `states` (each [obs_dim]), one per state, for the loop's
+  /// policy-change diagnostic (LoopOptions::probe_states_). Whatever randomness it needs (MC
+  /// samples of a Q) comes from a generator seeded with `seed` alone, made afresh at each call:
+  /// the answer is a function of the agent's parameters and `seed`, and no generator of the
+  /// agent moves, so training and evaluation are unchanged by probing. Default: throws
+  /// std::logic_error naming the agent.
+  virtual std::vector<Action> greedy_probe(const std::vector<Eigen::VectorXf>& states, uint64_t seed) {
+    (void)states, (void)seed;
+    throw std::logic_error("agent '" + name() + "' has no greedy probe (Agent::greedy_probe); expected --probe-states 0");
+  }
   /// The action of the greedy policy (no exploration) at observation [obs_dim], for evaluation
   /// episodes. Must not draw from the generators training uses (RunRngs::evaluation is there
   /// for this), so that evaluating leaves the training run unchanged. Default: throws

@@ -52,11 +52,12 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
-// Files written before the diagnostic columns existed have the first 10 columns only; they
-// are read with the diagnostics NaN.
+// Files written before the diagnostic columns existed have the first 10 columns only (V1), or
+// the first 13 (V2, before the probe and novelty columns); they are read with the rest NaN.
 const char* kEpisodeHeaderV1 =
     "episode,return,length,mean_horizon,mean_model_error,mean_value_error,wall_seconds,steps_per_s,terminated,truncated";
-const std::string kEpisodeHeader = std::string(kEpisodeHeaderV1) + ",mean_sim_trained,value_divisor,mean_value_variance";
+const std::string kEpisodeHeaderV2 = std::string(kEpisodeHeaderV1) + ",mean_sim_trained,value_divisor,mean_value_variance";
+const std::string kEpisodeHeader = kEpisodeHeaderV2 + ",policy_change,mean_novelty,mean_real_novelty";
 
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
@@ -74,7 +75,8 @@ std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes) {
             num(m.mean_horizon) + ',' + num(m.mean_model_error) + ',' + num(m.mean_value_error) + ',' +
             num(m.wall_seconds) + ',' + num(m.steps_per_second) + ',' + (m.terminated ? "1" : "0") + ',' +
             (m.truncated ? "1" : "0") + ',' + num(m.mean_sim_trained) + ',' + num(m.mean_value_divisor) + ',' +
-            num(m.mean_value_variance) + '\n';
+            num(m.mean_value_variance) + ',' + num(m.policy_change) + ',' + num(m.mean_novelty) + ',' +
+            num(m.mean_real_novelty) + '\n';
   }
   return text;
 }
@@ -97,7 +99,9 @@ std::string episodes_jsonl(const RunSpec& run, const std::vector<EpisodeMetrics>
             ",\"truncated\":" + (m.truncated ? "true" : "false") +
             ",\"mean_sim_trained\":" + json_num(m.mean_sim_trained) +
             ",\"value_divisor\":" + json_num(m.mean_value_divisor) +
-            ",\"mean_value_variance\":" + json_num(m.mean_value_variance) + "}\n";
+            ",\"mean_value_variance\":" + json_num(m.mean_value_variance) +
+            ",\"policy_change\":" + json_num(m.policy_change) + ",\"mean_novelty\":" + json_num(m.mean_novelty) +
+            ",\"mean_real_novelty\":" + json_num(m.mean_real_novelty) + "}\n";
   }
   return text;
 }
@@ -147,7 +151,7 @@ constexpr const char* kEvaluationHeader = "after_episode,index,return,length,ter
 
 std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
   std::vector<EpisodeMetrics> out;
-  for_each_csv_row(path, {kEpisodeHeader, kEpisodeHeaderV1}, "read_episodes_csv",
+  for_each_csv_row(path, {kEpisodeHeader, kEpisodeHeaderV2, kEpisodeHeaderV1}, "read_episodes_csv",
                    [&](const std::vector<std::string>& c, size_t format) {
     EpisodeMetrics m;
     m.episode = std::stoll(c[0]);
@@ -160,10 +164,15 @@ std::vector<EpisodeMetrics> read_episodes_csv(const std::string& path) {
     m.steps_per_second = parse_num(c[7]);
     m.terminated = c[8] == "1";
     m.truncated = c[9] == "1";
-    if (format == 0) {
+    if (format <= 1) {
       m.mean_sim_trained = parse_num(c[10]);
       m.mean_value_divisor = parse_num(c[11]);
       m.mean_value_variance = parse_num(c[12]);
+    }
+    if (format == 0) {
+      m.policy_change = parse_num(c[13]);
+      m.mean_novelty = parse_num(c[14]);
+      m.mean_real_novelty = parse_num(c[15]);
     }
     out.push_back(m);
   });

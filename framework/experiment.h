@@ -76,8 +76,10 @@ std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& s
 
 /// Per-run CSV: episode,return,length,mean_horizon,mean_model_error,mean_value_error,
 /// wall_seconds,steps_per_s,terminated,truncated,mean_sim_trained,value_divisor,
-/// mean_value_variance (NaN written as "nan"). read_episodes_csv also reads files of the first
-/// ten columns only (written before the diagnostics existed), with the diagnostics NaN.
+/// mean_value_variance,policy_change,mean_novelty,mean_real_novelty (NaN written as "nan").
+/// read_episodes_csv also reads the files of earlier versions, of the first ten columns only
+/// (before the diagnostics) or the first thirteen (before the probe and novelty columns), with
+/// the missing columns NaN.
 std::string episodes_csv(const std::vector<EpisodeMetrics>& episodes);
 /// The same rows as JSON lines, one object per episode with the run's strategy and seed
 /// ({"strategy":"fixed5","seed":0,"episode":0,"return":21,...,"terminated":true,"truncated":false};

@@ -57,6 +57,71 @@ void LoopOptions::validate() const {
   if (!snapshot_episodes_.empty() && snapshot_dir_.empty()) {
     throw std::invalid_argument("LoopOptions: snapshot episodes need a snapshot_dir; expected one, or no snapshots");
   }
+  if (probe_states_ < 0 || probe_states_ > 100000) {
+    throw std::invalid_argument("LoopOptions: probe_states = " + std::to_string(probe_states_) +
+                                " is invalid; expected a value in [0, 100000] (0: no policy-change probes)");
+  }
+}
+
+namespace {
+uint64_t splitmix64(uint64_t& x) {
+  uint64_t z = (x += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+}  // namespace
+
+std::vector<Eigen::VectorXf> probe_states(Env& env, int64_t count, uint64_t seed) {
+  if (count < 1) throw std::invalid_argument("probe_states: count = " + std::to_string(count) + " is invalid; expected >= 1");
+  const ActionSpace& space = env.action_space();
+  uint64_t stream = seed;
+  std::vector<Eigen::VectorXf> out;
+  out.reserve(static_cast<size_t>(count));
+  out.push_back(env.reset(seed));
+  while (static_cast<int64_t>(out.size()) < count) {
+    Action a;
+    if (space.is_discrete()) {
+      a = Action::discrete(static_cast<int64_t>(splitmix64(stream) % static_cast<uint64_t>(space.n)));
+    } else {
+      Eigen::VectorXd v(space.dim);
+      for (int64_t i = 0; i < space.dim; ++i) {
+        const double u = static_cast<double>(splitmix64(stream) >> 11) * 0x1.0p-53;
+        v[i] = space.low[i] + u * (space.high[i] - space.low[i]);
+      }
+      a = Action::continuous(std::move(v));
+    }
+    const StepResult r = env.step(a);
+    out.push_back(r.done() ? env.reset() : r.observation);
+  }
+  return out;
+}
+
+double policy_change(const std::vector<Action>& before, const std::vector<Action>& after, const ActionSpace& space) {
+  if (before.size() != after.size() || before.empty()) {
+    throw std::invalid_argument("policy_change: " + std::to_string(before.size()) + " and " + std::to_string(after.size()) +
+                                " actions; expected the same number, at least 1");
+  }
+  double sum = 0;
+  int64_t terms = 0;
+  for (size_t i = 0; i < before.size(); ++i) {
+    const Action& a = before[i];
+    const Action& b = after[i];
+    if (a.is_discrete() != space.is_discrete() || b.is_discrete() != space.is_discrete() ||
+        (!space.is_discrete() && (a.value.size() != space.dim || b.value.size() != space.dim))) {
+      throw std::invalid_argument("policy_change: action " + std::to_string(i) + " (" + a.to_string() + " then " +
+                                  b.to_string() + ") does not fit the action space");
+    }
+    if (space.is_discrete()) {
+      sum += a.index != b.index ? 1.0 : 0.0;
+      ++terms;
+    } else {
+      for (int64_t d = 0; d < space.dim; ++d, ++terms) {
+        sum += std::abs(a.value[d] - b.value[d]) / (space.high[d] - space.low[d]);
+      }
+    }
+  }
+  return sum / static_cast<double>(terms);
 }
 
 std::string snapshot_path(const std::string& dir, int64_t episodes) {
@@ -100,7 +165,9 @@ struct LoopState {
   TrainResult result;
 };
 
-constexpr int64_t kEpisodeColumns = 13, kEvaluationColumns = 6;
+// Checkpoints before the probe and novelty diagnostics stored 13 episode columns; they are read
+// with those three NaN.
+constexpr int64_t kEpisodeColumns = 16, kEpisodeColumnsV2 = 13, kEvaluationColumns = 6;
 
 // Metrics as float64 rows (exact: counts stay below 2^53).
 torch::Tensor pack(const std::vector<EpisodeMetrics>& episodes) {
@@ -110,7 +177,8 @@ torch::Tensor pack(const std::vector<EpisodeMetrics>& episodes) {
     const double row[kEpisodeColumns] = {static_cast<double>(m.episode), m.return_, static_cast<double>(m.length),
                                          m.mean_horizon, m.mean_model_error, m.mean_value_error, m.wall_seconds,
                                          m.steps_per_second, m.terminated ? 1.0 : 0.0, m.truncated ? 1.0 : 0.0,
-                                         m.mean_sim_trained, m.mean_value_divisor, m.mean_value_variance};
+                                         m.mean_sim_trained, m.mean_value_divisor, m.mean_value_variance,
+                                         m.policy_change, m.mean_novelty, m.mean_real_novelty};
     p = std::copy(row, row + kEpisodeColumns, p);
   }
   return t;
@@ -130,7 +198,8 @@ torch::Tensor pack(const std::vector<EvaluationMetrics>& evaluations) {
 void unpack(const torch::Tensor& t, std::vector<EpisodeMetrics>& out) {
   out.clear();
   const double* p = t.data_ptr<double>();
-  for (int64_t i = 0; i < t.size(0); ++i, p += kEpisodeColumns) {
+  const int64_t columns = t.size(1);
+  for (int64_t i = 0; i < t.size(0); ++i, p += columns) {
     EpisodeMetrics m;
     m.episode = static_cast<int64_t>(p[0]);
     m.return_ = p[1];
@@ -139,6 +208,7 @@ void unpack(const torch::Tensor& t, std::vector<EpisodeMetrics>& out) {
     m.wall_seconds = p[6], m.steps_per_second = p[7];
     m.terminated = p[8] != 0.0, m.truncated = p[9] != 0.0;
     m.mean_sim_trained = p[10], m.mean_value_divisor = p[11], m.mean_value_variance = p[12];
+    if (columns > kEpisodeColumnsV2) m.policy_change = p[13], m.mean_novelty = p[14], m.mean_real_novelty = p[15];
     out.push_back(m);
   }
 }
@@ -157,13 +227,16 @@ void unpack(const torch::Tensor& t, std::vector<EvaluationMetrics>& out) {
   }
 }
 
-// A metrics table: saving stores `rows`; verifying checks the width; loading unpacks it.
+// A metrics table: saving stores `rows`; verifying checks the width (`columns`, or
+// `older_columns` when that is not 0); loading unpacks it.
 template <typename Metrics>
-void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>& rows, int64_t columns) {
+void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>& rows, int64_t columns,
+             int64_t older_columns = 0) {
   torch::Tensor t = archive.saving() ? pack(rows) : torch::Tensor();
   archive.replace(key, t);
   if (archive.loading()) {
-    if (!t.defined() || t.dim() != 2 || t.size(1) != columns || t.scalar_type() != torch::kFloat64) {
+    const bool width = t.defined() && t.dim() == 2 && (t.size(1) == columns || (older_columns > 0 && t.size(1) == older_columns));
+    if (!width || t.scalar_type() != torch::kFloat64) {
       throw std::runtime_error("checkpoint '" + archive.path() + "': " + key + " is not a table of " +
                                std::to_string(columns) + " float64 columns" +
                                (t.defined() && t.dim() == 2 ? " (it has " + std::to_string(t.size(1)) +
@@ -189,7 +262,7 @@ void visit_loop(StateArchive& archive, LoopState& state, std::string& engine, st
                                          " seed " + std::to_string(options.eval_env_seed_));
   archive.value("next_episode", state.next_episode);
   archive.value("total_steps", state.total_steps);
-  metrics(archive, "episodes", state.result.episodes, kEpisodeColumns);
+  metrics(archive, "episodes", state.result.episodes, kEpisodeColumns, kEpisodeColumnsV2);
   metrics(archive, "evaluations", state.result.evaluations, kEvaluationColumns);
   archive.text("env_engine", engine);
   if (eval_engine != nullptr) archive.text("eval_env_engine", *eval_engine);
@@ -284,6 +357,9 @@ namespace {
 TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& options, const EpisodeCallback& on_episode) {
   using clock = std::chrono::steady_clock;
   const bool resuming = has_checkpoint(options);
+  if (options.probe_states_ > 0 && !agent.has_greedy_probe()) {
+    throw std::invalid_argument("agent '" + agent.name() + "' has no greedy probe (Agent::greedy_probe); expected probe_states 0");
+  }
   if (!options.snapshot_episodes_.empty() && !agent.can_checkpoint()) {
     throw std::invalid_argument("agent '" + agent.name() + "' cannot checkpoint (Agent::serialize); expected no agent snapshots");
   }
@@ -298,7 +374,14 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     StateArchive probe;
     probe.object("agent", agent);
   }
+  // Probe states come from the training env before its state is set for the run: episode 0
+  // resets it with env_seed_, a resumed run restores its engine from the checkpoint.
+  const std::vector<Eigen::VectorXf> probes =
+      options.probe_states_ > 0 ? probe_states(env, options.probe_states_, options.probe_seed_) : std::vector<Eigen::VectorXf>{};
   LoopState state = resuming ? resume(env, eval_env, agent, options) : LoopState();
+  // A resumed agent is the one that ended the checkpoint's last episode, and greedy_probe is a
+  // function of its parameters: these are the actions the uninterrupted run had there.
+  std::vector<Action> probed = probes.empty() ? std::vector<Action>{} : agent.greedy_probe(probes, options.probe_seed_);
   if (resuming) {
     spdlog::info("resuming from checkpoint {} at episode {} ({} env steps done)", options.checkpoint_path_,
                  state.next_episode, state.total_steps);
@@ -313,7 +396,7 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     Eigen::VectorXf obs = ep == 0 ? env.reset(options.env_seed_) : env.reset();
     EpisodeMetrics m;
     m.episode = ep;
-    MeanOfEvaluated horizon, model_err, value_err, sim_trained, divisor, value_var;
+    MeanOfEvaluated horizon, model_err, value_err, sim_trained, divisor, value_var, novelty, real_novelty;
     while (true) {
       UpdateInfo u;
       StepResult r;
@@ -333,6 +416,8 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
       sim_trained.add(u.sim_trained);
       divisor.add(u.value_divisor);
       value_var.add(u.mean_value_variance);
+      novelty.add(u.novelty);
+      real_novelty.add(u.real_novelty);
       m.return_ += r.reward;
       ++m.length;
       ++total_steps;
@@ -347,8 +432,15 @@ TrainResult run_loop(Env& env, Env* eval_env, Agent& agent, const LoopOptions& o
     m.mean_sim_trained = sim_trained.get();
     m.mean_value_divisor = divisor.get();
     m.mean_value_variance = value_var.get();
+    m.mean_novelty = novelty.get();
+    m.mean_real_novelty = real_novelty.get();
     m.wall_seconds = std::chrono::duration<double>(clock::now() - start).count();
     m.steps_per_second = m.wall_seconds > 0 ? static_cast<double>(m.length) / m.wall_seconds : 0.0;
+    if (!probes.empty()) {
+      std::vector<Action> now = agent.greedy_probe(probes, options.probe_seed_);
+      m.policy_change = policy_change(probed, now, env.action_space());
+      probed = std::move(now);
+    }
     all.push_back(m);
     if (eval_env != nullptr && options.eval_every_ > 0 && (ep + 1) % options.eval_every_ == 0) {
       evaluate(*eval_env, agent, options, ep + 1, result.evaluations.empty(), result.evaluations);

@@ -29,7 +29,27 @@ struct EpisodeMetrics {
   double mean_sim_trained = std::numeric_limits<double>::quiet_NaN();
   double mean_value_divisor = std::numeric_limits<double>::quiet_NaN();
   double mean_value_variance = std::numeric_limits<double>::quiet_NaN();
+  /// How much the greedy policy changed during the episode on the run's probe states
+  /// (LoopOptions::probe_states_): for discrete actions the fraction of probe states whose greedy
+  /// action differs from the one before the episode; for continuous actions the mean over states
+  /// and dimensions of |a - a_before| / (high - low). NaN when probes are off.
+  double policy_change = std::numeric_limits<double>::quiet_NaN();
+  /// Mean over the episode's learning steps of UpdateInfo::novelty and real_novelty (NaN unless
+  /// RolloutOptions::record_novelty_).
+  double mean_novelty = std::numeric_limits<double>::quiet_NaN();
+  double mean_real_novelty = std::numeric_limits<double>::quiet_NaN();
 };
+
+/// The probe states of the policy-change diagnostic (LoopOptions::probe_states_): `count`
+/// observations met by uniformly random actions from `env.reset(seed)` on (a reset after each
+/// episode end; terminal observations are not kept), the actions drawn from a splitmix64 stream
+/// seeded with `seed`. A function of (env type, count, seed) alone. Leaves `env` mid-episode:
+/// reset it (with a seed) before using it again. count >= 1.
+std::vector<Eigen::VectorXf> probe_states(Env& env, int64_t count, uint64_t seed);
+
+/// EpisodeMetrics::policy_change between two greedy_probe answers of the same probe states.
+/// Throws std::invalid_argument when the sizes or the action kinds do not match.
+double policy_change(const std::vector<Action>& before, const std::vector<Action>& after, const ActionSpace& space);
 
 /// Options for train().
 struct LoopOptions {
@@ -76,6 +96,14 @@ struct LoopOptions {
   std::vector<int64_t> snapshot_episodes_;
   /// Folder of the snapshots (created when missing). Default: empty (needed with snapshots).
   std::string snapshot_dir_;
+  /// The policy-change diagnostic (EpisodeMetrics::policy_change): this many probe states, met by
+  /// uniformly random actions from resets of the training env seeded with probe_seed_ before
+  /// the run starts (so the same states for every agent and rule of a seed; the env is then reset
+  /// with env_seed_ as without probes), and Agent::greedy_probe on them before the first episode
+  /// and after each. 0: off. In [0, 100000]. Default: 0.
+  int64_t probe_states_ = 0;
+  /// Seed of the probe states and of Agent::greedy_probe (RunRngs::probe_seed). Default: 0.
+  uint64_t probe_seed_ = 0;
   LoopOptions& episodes(int64_t v) { episodes_ = v; return *this; }
   LoopOptions& snapshots(std::vector<int64_t> v, std::string dir) {
     snapshot_episodes_ = std::move(v);
@@ -90,6 +118,8 @@ struct LoopOptions {
   LoopOptions& checkpoint_every(int64_t v) { checkpoint_every_ = v; return *this; }
   LoopOptions& checkpoint_path(std::string v) { checkpoint_path_ = std::move(v); return *this; }
   LoopOptions& remove_checkpoint(bool v) { remove_checkpoint_ = v; return *this; }
+  LoopOptions& probe_states(int64_t v) { probe_states_ = v; return *this; }
+  LoopOptions& probe_seed(uint64_t v) { probe_seed_ = v; return *this; }
   void validate() const;
 };
 

@@ -4,7 +4,10 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 
@@ -101,6 +104,44 @@ torch::Tensor ReplayBuffer::states() const { return s_.narrow(0, 0, size_); }
 torch::Tensor ReplayBuffer::state_variance() const {
   if (size_ == 0) throw std::logic_error("ReplayBuffer::state_variance: the buffer is empty");
   return torch::var(states(), /*dim=*/0, /*unbiased=*/false);
+}
+
+torch::Tensor nearest_replay_distance(const ReplayBuffer& replay, const torch::Tensor& queries, int64_t max_reference) {
+  if (replay.size() == 0) throw std::logic_error("nearest_replay_distance: the buffer is empty");
+  const torch::Tensor all = replay.states();
+  const int64_t d = all.size(1);
+  if (queries.dim() != 2 || queries.size(1) != d) {
+    std::ostringstream os;
+    os << "nearest_replay_distance: queries " << queries.sizes() << " are invalid; expected [n, " << d << "]";
+    throw std::invalid_argument(os.str());
+  }
+  if (max_reference < 1) {
+    throw std::invalid_argument("nearest_replay_distance: max_reference = " + std::to_string(max_reference) +
+                                " is invalid; expected >= 1");
+  }
+  const int64_t size = replay.size(), stride = (size + max_reference - 1) / max_reference;
+  const torch::Tensor ref = all.slice(0, 0, size, stride).to(torch::kDouble).contiguous();  // [m, D]
+  const torch::Tensor inv_sd = torch::var(all.to(torch::kDouble), 0, /*unbiased=*/false).sqrt().clamp_min(1e-6).reciprocal();
+  const torch::Tensor q = queries.to(torch::kDouble).contiguous();
+  const int64_t m = ref.size(0), n = q.size(0);
+  const double* r = ref.data_ptr<double>();
+  const double* w = inv_sd.data_ptr<double>();
+  const double* x = q.data_ptr<double>();
+  torch::Tensor out = torch::empty({n}, torch::kDouble);
+  double* o = out.data_ptr<double>();
+  for (int64_t i = 0; i < n; ++i) {
+    double best = std::numeric_limits<double>::infinity();
+    for (int64_t j = 0; j < m; ++j) {
+      double s = 0;
+      for (int64_t k = 0; k < d; ++k) {
+        const double z = (x[i * d + k] - r[j * d + k]) * w[k];
+        s += z * z;
+      }
+      best = std::min(best, s);
+    }
+    o[i] = std::sqrt(best);
+  }
+  return out;
 }
 
 void ReplayBuffer::serialize(StateArchive& archive) {

@@ -91,4 +91,12 @@ class ReplayBuffer {
   int64_t added_ = 0;
 };
 
+/// The distance from each query state to the nearest of at most `max_reference` stored states
+/// (the slots 0, c, 2c, ... with c = ceil(size / max_reference): all of them when size <=
+/// max_reference), in units of the per-dimension population standard deviation of all stored
+/// states (floored at 1e-6): min_j sqrt(sum_d ((q_d - s_jd) / sd_d)^2). queries [n, D] ->
+/// [n] float64, computed in float64; draws nothing. Throws std::logic_error when the buffer is
+/// empty, std::invalid_argument when queries are not [n, D] or max_reference < 1.
+torch::Tensor nearest_replay_distance(const ReplayBuffer& replay, const torch::Tensor& queries, int64_t max_reference);
+
 }  // namespace ar

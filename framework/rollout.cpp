@@ -229,6 +229,9 @@ void RolloutOptions::validate() const {
     fail("RolloutOptions", "normalize_samples", normalize_samples_, "a value in [2, 10000000]");
   }
   if (!(normalize_decay_ > 0 && normalize_decay_ < 1)) fail("RolloutOptions", "normalize_decay", normalize_decay_, "a value in (0, 1)");
+  if (novelty_reference_ < 0 || novelty_reference_ > 1000000) {
+    fail("RolloutOptions", "novelty_reference", novelty_reference_, "a value in [0, 1000000] (0: off)");
+  }
   if (particles_ < 2) fail("RolloutOptions", "particles", particles_, ">= 2 (a variance needs two particles)");
   canonical_strategy(strategy_, RuleContext{particles_, max_horizon_});
   canonical_termination(termination_);

@@ -249,6 +249,10 @@ struct RolloutOptions {
   /// picked transitions however few, Algorithm 3 line 19), "min:n=N" (skip the update when fewer
   /// than N were picked), "weight" (the update's loss weighted by picked / N_rollout).
   std::string sim_update_ = "full";
+  /// The novelty diagnostic (UpdateInfo::novelty): the number of replay states the simulated
+  /// transitions trained on are compared with (nearest_replay_distance); 0: off. Costs about
+  /// (N_rollout + N) x this x D multiply-adds per learning step. In [0, 1000000]. Default: 0.
+  int64_t novelty_reference_ = 0;
 
   RolloutOptions& strategy(std::string v) { strategy_ = std::move(v); return *this; }
   RolloutOptions& max_horizon(int64_t v) { max_horizon_ = v; return *this; }
@@ -260,6 +264,7 @@ struct RolloutOptions {
   RolloutOptions& record_errors(bool v) { record_errors_ = v; return *this; }
   RolloutOptions& termination(std::string v) { termination_ = std::move(v); return *this; }
   RolloutOptions& sim_update(std::string v) { sim_update_ = std::move(v); return *this; }
+  RolloutOptions& novelty_reference(int64_t v) { novelty_reference_ = v; return *this; }
   /// Throws std::invalid_argument naming the field (or the label's key) and its value.
   void validate() const;
   /// The canonical strategy label used in file names and tables ("none", "fixed3", "adaptive",

@@ -31,7 +31,8 @@ RunRngs::RunRngs(uint64_t s)
       dropout(make_generator(derive_seed(s, RngStream::kDropout))),
       replay(make_generator(derive_seed(s, RngStream::kReplay))),
       eval_env_seed(derive_seed(s, RngStream::kEvalEnv)),
-      evaluation(make_generator(derive_seed(s, RngStream::kEvaluation))) {}
+      evaluation(make_generator(derive_seed(s, RngStream::kEvaluation))),
+      probe_seed(derive_seed(s, RngStream::kProbe)) {}
 
 double uniform01(at::Generator& gen) {
   auto* impl = at::check_generator<at::CPUGeneratorImpl>(gen);

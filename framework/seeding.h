@@ -21,6 +21,7 @@ enum class RngStream : uint64_t {
   kEvalEnv = 6,      ///< resets of the evaluation env (greedy episodes)
   kEvaluation = 7,   ///< an agent's draws while acting greedily (MC-dropout samples of its Q)
   kAnalysis = 8,     ///< analyses of agent snapshots (framework/calibration.h: start states, particles, bootstrap)
+  kProbe = 9,        ///< the policy-change diagnostic's probe states and greedy draws (LoopOptions::probe_states_)
 };
 
 /// A 64-bit seed for `stream` from the experiment `seed`: splitmix64 over (seed, stream), so
@@ -45,6 +46,9 @@ struct RunRngs {
   uint64_t eval_env_seed;
   /// Draws of Agent::act_greedy, so evaluating never moves the training streams.
   at::Generator evaluation;
+  /// Seed of the policy-change diagnostic (LoopOptions::probe_seed_): its probe states and the
+  /// generator Agent::greedy_probe builds afresh at every probe.
+  uint64_t probe_seed;
   /// Checkpoint state: every generator's state (the seeds must match the saved run's).
   void serialize(StateArchive& archive);
 };

@@ -230,5 +230,48 @@ TEST(Evaluation, GreedyEpisodesLeaveEveryAgentsTrainingUnchanged) {
   }
 }
 
+TEST(Diagnostics, ProbesAndNoveltyLeaveEveryAgentsTrainingUnchanged) {
+  // The policy-change probes and the novelty score draw nothing from the training streams:
+  // training with both on equals training with both off, bit for bit, and only the diagnostic
+  // columns differ (finite with them on, NaN off).
+  for (const auto& [agent_label, env_id] : std::vector<std::pair<std::string, std::string>>{
+           {"vlearning", "CartPole-v1"}, {"dynaq", "CartPole-v1"}, {"ddpg:learning_starts=40:random_steps=40", "Pendulum-v1"}}) {
+    std::vector<EpisodeMetrics> runs[2];
+    for (int on = 0; on < 2; ++on) {
+      std::unique_ptr<Env> env = make_env(env_id);
+      const RunRngs rngs(3);
+      const AgentContext c{env->observation_space(), env->action_space(), termination_fn(env_id), rngs,
+                           RolloutOptions().strategy("fixed2").novelty_reference(on ? 128 : 0)};
+      std::unique_ptr<Agent> agent = agent_registry().make(agent_label, c);
+      ASSERT_TRUE(agent->has_greedy_probe()) << agent_label;
+      const LoopOptions o = LoopOptions()
+                                .episodes(env_id == "Pendulum-v1" ? 2 : 3)
+                                .max_steps(env_id == "Pendulum-v1" ? 0 : 150)
+                                .env_seed(rngs.env_seed)
+                                .probe_states(on ? 32 : 0)
+                                .probe_seed(rngs.probe_seed);
+      runs[on] = train(*env, *agent, o);
+    }
+    ASSERT_EQ(runs[0].size(), runs[1].size()) << agent_label;
+    const auto same = [](double u, double v) { return u == v || (std::isnan(u) && std::isnan(v)); };
+    bool novelty_seen = false;
+    for (size_t e = 0; e < runs[0].size(); ++e) {
+      const EpisodeMetrics &off = runs[0][e], &on = runs[1][e];
+      EXPECT_EQ(off.return_, on.return_) << agent_label << " episode " << e;
+      EXPECT_EQ(off.length, on.length) << agent_label << " episode " << e;
+      EXPECT_TRUE(same(off.mean_horizon, on.mean_horizon)) << agent_label << " episode " << e;
+      EXPECT_TRUE(same(off.mean_value_error, on.mean_value_error)) << agent_label << " episode " << e;
+      EXPECT_TRUE(std::isnan(off.policy_change) && std::isnan(off.mean_novelty) && std::isnan(off.mean_real_novelty));
+      EXPECT_TRUE(on.policy_change >= 0 && on.policy_change <= 1) << agent_label << " episode " << e << ": " << on.policy_change;
+      if (std::isfinite(on.mean_novelty)) {
+        novelty_seen = true;
+        EXPECT_GE(on.mean_novelty, 0.0);
+        EXPECT_TRUE(std::isfinite(on.mean_real_novelty) && on.mean_real_novelty >= 0) << agent_label;
+      }
+    }
+    EXPECT_TRUE(novelty_seen) << agent_label << ": no episode trained on simulated transitions";
+  }
+}
+
 }  // namespace
 }  // namespace ar

@@ -44,7 +44,10 @@ struct World {
   std::unique_ptr<Agent> agent;
   explicit World(const Case& c, uint64_t seed = 3)
       : env(make_env(c.env)), eval_env(make_env(c.env)), rngs(seed), max_steps(c.env == "Pendulum-v1" ? 0 : 400) {
-    RolloutOptions rollout = RolloutOptions().strategy(c.strategy).particles(4).termination(c.termination);
+    // The diagnostics on: their values too must survive a resume (policy_change needs the
+    // probe actions before the resumed episode, recomputed from the loaded agent).
+    RolloutOptions rollout =
+        RolloutOptions().strategy(c.strategy).particles(4).termination(c.termination).novelty_reference(64);
     const AgentContext ctx{env->observation_space(), env->action_space(), termination_fn(c.env), rngs, rollout,
                            c.uncertainty, 8, c.value};
     agent = agent_registry().make(c.agent, ctx);
@@ -60,7 +63,9 @@ struct World {
         .eval_episodes(1)
         .eval_env_seed(rngs.eval_env_seed)
         .checkpoint_every(every)
-        .checkpoint_path(checkpoint);
+        .checkpoint_path(checkpoint)
+        .probe_states(16)
+        .probe_seed(rngs.probe_seed);
   }
 };
 
@@ -79,6 +84,9 @@ void expect_same(const TrainResult& a, const TrainResult& b) {
     EXPECT_TRUE(same(x.mean_sim_trained, y.mean_sim_trained)) << i;
     EXPECT_TRUE(same(x.mean_value_divisor, y.mean_value_divisor)) << i;
     EXPECT_TRUE(same(x.mean_value_variance, y.mean_value_variance)) << i;
+    EXPECT_TRUE(same(x.policy_change, y.policy_change)) << i;
+    EXPECT_TRUE(same(x.mean_novelty, y.mean_novelty)) << i;
+    EXPECT_TRUE(same(x.mean_real_novelty, y.mean_real_novelty)) << i;
     EXPECT_EQ(x.terminated, y.terminated);
     EXPECT_EQ(x.truncated, y.truncated);
   }

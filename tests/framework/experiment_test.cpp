@@ -40,6 +40,9 @@ std::vector<EpisodeMetrics> fake_episodes(int64_t n, double base) {
     m.mean_sim_trained = e == 0 ? std::nan("") : 12.0 + static_cast<double>(e);
     m.mean_value_divisor = 0.75;
     m.mean_value_variance = 0.1;
+    m.policy_change = e == 0 ? std::nan("") : 0.25;
+    m.mean_novelty = 1.5;
+    m.mean_real_novelty = 0.5;
     out.push_back(m);
   }
   return out;
@@ -79,7 +82,11 @@ TEST_F(ExperimentTest, EpisodeCsvRoundTripsExactlyIncludingNaN) {
     EXPECT_EQ(back[i].terminated, episodes[i].terminated);
     EXPECT_EQ(back[i].mean_value_divisor, episodes[i].mean_value_divisor);
     EXPECT_EQ(back[i].mean_value_variance, episodes[i].mean_value_variance);
+    EXPECT_EQ(back[i].mean_novelty, 1.5);
+    EXPECT_EQ(back[i].mean_real_novelty, 0.5);
   }
+  EXPECT_TRUE(std::isnan(back[0].policy_change));
+  EXPECT_EQ(back[2].policy_change, 0.25);
   EXPECT_TRUE(std::isnan(back[0].mean_horizon));
   EXPECT_TRUE(std::isnan(back[0].mean_sim_trained));
   EXPECT_EQ(back[3].mean_sim_trained, 15.0);
@@ -101,6 +108,16 @@ TEST_F(ExperimentTest, EpisodeCsvWithoutTheDiagnosticColumnsIsReadWithThemNaN) {
   // A v1 header with a v2 row is malformed, named by line.
   std::ofstream(p, std::ios::app) << "2,30,30,2.5,0.125,0.25,0.5,60,1,0,12,1,1\n";
   EXPECT_THROW(read_episodes_csv(p.string()), std::runtime_error);
+  // The format before the probe and novelty columns (v2): read with those NaN.
+  const fs::path p2 = dir_ / "v2.csv";
+  std::ofstream(p2) << "episode,return,length,mean_horizon,mean_model_error,mean_value_error,wall_seconds,"
+                       "steps_per_s,terminated,truncated,mean_sim_trained,value_divisor,mean_value_variance\n"
+                       "0,21,21,2.5,0.125,0.25,0.5,42,1,0,12,0.75,0.1\n";
+  const auto v2 = read_episodes_csv(p2.string());
+  ASSERT_EQ(v2.size(), 1u);
+  EXPECT_EQ(v2[0].mean_sim_trained, 12.0);
+  EXPECT_EQ(v2[0].mean_value_divisor, 0.75);
+  EXPECT_TRUE(std::isnan(v2[0].policy_change) && std::isnan(v2[0].mean_novelty) && std::isnan(v2[0].mean_real_novelty));
 }
 
 TEST(EpisodesJsonl, OneObjectPerEpisodeWithNullForNonFiniteValues) {
@@ -111,11 +128,13 @@ TEST(EpisodesJsonl, OneObjectPerEpisodeWithNullForNonFiniteValues) {
             "{\"strategy\":\"adaptive:c=0.5\",\"seed\":3,\"episode\":0,\"return\":10,\"length\":10,"
             "\"mean_horizon\":null,\"mean_model_error\":0.125,\"mean_value_error\":0.33333333333333331,"
             "\"wall_seconds\":0.5,\"steps_per_s\":20,\"terminated\":true,\"truncated\":false,"
-            "\"mean_sim_trained\":null,\"value_divisor\":0.75,\"mean_value_variance\":0.10000000000000001}\n"
+            "\"mean_sim_trained\":null,\"value_divisor\":0.75,\"mean_value_variance\":0.10000000000000001,"
+            "\"policy_change\":null,\"mean_novelty\":1.5,\"mean_real_novelty\":0.5}\n"
             "{\"strategy\":\"adaptive:c=0.5\",\"seed\":3,\"episode\":1,\"return\":11,\"length\":11,"
             "\"mean_horizon\":2.5,\"mean_model_error\":0.125,\"mean_value_error\":null,"
             "\"wall_seconds\":0.5,\"steps_per_s\":22,\"terminated\":false,\"truncated\":true,"
-            "\"mean_sim_trained\":13,\"value_divisor\":0.75,\"mean_value_variance\":0.10000000000000001}\n");
+            "\"mean_sim_trained\":13,\"value_divisor\":0.75,\"mean_value_variance\":0.10000000000000001,"
+            "\"policy_change\":0.25,\"mean_novelty\":1.5,\"mean_real_novelty\":0.5}\n");
   EXPECT_NE(episodes_jsonl({"a\"b", 0}, episodes).find("\"a\\\"b\""), std::string::npos) << "quotes are escaped";
 }
 

@@ -1,9 +1,12 @@
 // The shared training loop with a scripted fake agent.
 #include "envs/cartpole.h"
+#include "envs/registry.h"
+#include "envs/termination.h"
 #include "framework/loop.h"
 #include "models/training.h"
 
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 namespace ar {
 namespace {
@@ -163,6 +166,41 @@ TEST(Loop, EvaluationNeedsAGreedyPolicyAndASecondEnv) {
   EXPECT_THROW(scripted.act_greedy(Eigen::VectorXf::Zero(4)), std::logic_error);
   // Without evaluation an agent needs no greedy policy.
   EXPECT_EQ(train_and_evaluate(env, eval_env, scripted, LoopOptions().episodes(2)).evaluations.size(), 0u);
+}
+
+TEST(ProbeStates, AreAFunctionOfEnvCountAndSeedWithoutTerminalStates) {
+  std::unique_ptr<Env> a = make_env("CartPole-v1"), b = make_env("CartPole-v1");
+  a->reset(123);  // whatever the env did before does not matter
+  const std::vector<Eigen::VectorXf> pa = probe_states(*a, 300, 7), pb = probe_states(*b, 300, 7);
+  ASSERT_EQ(pa.size(), 300u);
+  for (size_t i = 0; i < pa.size(); ++i) EXPECT_EQ(pa[i], pb[i]) << i;
+  const TerminationFn terminal = termination_fn("CartPole-v1");
+  int64_t resets = 0;
+  for (size_t i = 0; i < pa.size(); ++i) {
+    const torch::Tensor s = torch::from_blob(const_cast<float*>(pa[i].data()), {1, 4}, torch::kFloat32);
+    EXPECT_FALSE(terminal(s).item<bool>()) << "probe " << i << " is a terminal state";
+    resets += pa[i].cwiseAbs().maxCoeff() <= 0.05f ? 1 : 0;  // a reset draws every value in +-0.05
+  }
+  EXPECT_GT(resets, 5) << "300 random-action steps span several CartPole episodes";
+  EXPECT_NE(probe_states(*b, 300, 8)[0], pa[0]);
+  EXPECT_THROW(probe_states(*b, 0, 7), std::invalid_argument);
+}
+
+TEST(PolicyChange, IsTheFractionOfChangedActionsOrTheMeanRangeScaledDistance) {
+  const ActionSpace discrete = ActionSpace::discrete(3);
+  EXPECT_DOUBLE_EQ(policy_change({Action::discrete(0), Action::discrete(1), Action::discrete(2)},
+                                 {Action::discrete(0), Action::discrete(2), Action::discrete(2)}, discrete),
+                   1.0 / 3.0);
+  const ActionSpace box = ActionSpace::continuous(Eigen::Vector2d(-2, 0), Eigen::Vector2d(2, 1));
+  // |1 - 0| / 4 and |0.5 - 0| / 1 for the first state, 0 and 0 for the second: mean 0.1875.
+  EXPECT_DOUBLE_EQ(policy_change({Action::continuous(Eigen::Vector2d(0, 0)), Action::continuous(Eigen::Vector2d(1, 1))},
+                                 {Action::continuous(Eigen::Vector2d(1, 0.5)), Action::continuous(Eigen::Vector2d(1, 1))},
+                                 box),
+                   0.1875);
+  EXPECT_THROW(policy_change({Action::discrete(0)}, {}, discrete), std::invalid_argument);
+  EXPECT_THROW(policy_change({Action::discrete(0)}, {Action::continuous(Eigen::Vector2d(0, 0))}, discrete),
+               std::invalid_argument);
+  EXPECT_THROW(LoopOptions().probe_states(-1).validate(), std::invalid_argument);
 }
 
 }  // namespace

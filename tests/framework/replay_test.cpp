@@ -5,6 +5,10 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
+#include <utility>
+#include <vector>
+
 namespace ar {
 namespace {
 
@@ -123,6 +127,27 @@ TEST(ReplayBuffer, BadInputThrowsNamingTheProblem) {
       EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << e.what();
     }
   }
+}
+
+TEST(NearestReplayDistance, IsTheNearestStoredStateInReplayStandardDeviations) {
+  // States (0,0), (2,0), (0,4), (2,4): population SDs 1 and 2.
+  ReplayBuffer r(ReplayOptions(2).capacity(8));
+  for (const auto& [x, y] : std::vector<std::pair<float, float>>{{0, 0}, {2, 0}, {0, 4}, {2, 4}}) {
+    r.add((Eigen::VectorXf(2) << x, y).finished(), 0, 0.0, Eigen::VectorXf::Zero(2), false, false);
+  }
+  const torch::Tensor q = torch::tensor({{1.0f, 0.0f}, {0.0f, 1.0f}, {3.0f, 5.0f}, {2.0f, 4.0f}});
+  const torch::Tensor d = nearest_replay_distance(r, q, 100);
+  ASSERT_EQ(d.scalar_type(), torch::kDouble);
+  EXPECT_DOUBLE_EQ(d[0].item<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(d[1].item<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(d[2].item<double>(), std::sqrt(1.25));
+  EXPECT_DOUBLE_EQ(d[3].item<double>(), 0.0);
+  // Two references of four: slots 0 and 2, (0,0) and (0,4); the SDs are still all states'.
+  const torch::Tensor d2 = nearest_replay_distance(r, torch::tensor({{2.0f, 0.0f}}), 2);
+  EXPECT_DOUBLE_EQ(d2[0].item<double>(), 2.0);
+  EXPECT_THROW(nearest_replay_distance(r, torch::zeros({1, 3}), 10), std::invalid_argument);
+  EXPECT_THROW(nearest_replay_distance(r, q, 0), std::invalid_argument);
+  EXPECT_THROW(nearest_replay_distance(ReplayBuffer(ReplayOptions(2).capacity(4)), q, 10), std::logic_error);
 }
 
 }  // namespace
