@@ -5,6 +5,7 @@
 #include <torch/torch.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -126,7 +127,26 @@ void summarize_rollout(const RolloutResult& sim, const torch::Tensor& active, Up
   info.simulated = sim.size();
 }
 
+DynaPhaseSeconds& dyna_phase_seconds() {
+  thread_local DynaPhaseSeconds seconds;
+  return seconds;
+}
+
 namespace {
+
+// Adds the seconds since the previous lap (or construction) to `into`.
+class PhaseClock {
+ public:
+  PhaseClock() : last_(std::chrono::steady_clock::now()) {}
+  void lap(double& into) {
+    const auto now = std::chrono::steady_clock::now();
+    into += std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_;
+};
 
 // The value divisor and the raw value variance of a step whose rollout recorded value
 // variances (UpdateInfo's diagnostics).
@@ -152,11 +172,14 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
     info.mean_horizon = 0.0;
     return;
   }
+  DynaPhaseSeconds& phases = dyna_phase_seconds();
+  PhaseClock clock;
   const torch::Tensor active = real.terminated.logical_not();
   const RolloutResult sim = rollout.run(real.next_states, active, models, rollout_gen);
   summarize_rollout(sim, active, info);
   record_value_divisor(rollout, info);
   info.sim_trained = 0.0;
+  clock.lap(phases.rollout);
   if (sim.size() == 0) return;
   const torch::Tensor pick = pick_rows(sim.size(), n_rollout, pick_gen);
   const int64_t m = pick.size(0);
@@ -177,6 +200,7 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
   train(TransitionBatch{sim.states.index_select(0, pick), sim.actions.index_select(0, pick),
                         sim.rewards.index_select(0, pick), sim.next_states.index_select(0, pick), terminal,
                         torch::zeros_like(terminal), weight});
+  clock.lap(phases.simulated);
 }
 
 void check_target_hook(const Rollout& rollout, bool agent_has_hook, const std::string& agent) {
@@ -191,11 +215,15 @@ UpdateInfo dyna_update(int64_t env_step, const DynaParts& p, const std::function
   UpdateInfo info;
   if (p.replay.size() < std::max({p.learning_starts, p.batch, int64_t{2}})) return info;
   info.learned = true;
+  DynaPhaseSeconds& phases = dyna_phase_seconds();
+  PhaseClock clock;
   p.model.maybe_refit(env_step, p.replay);
   p.rollout.on_env_step(env_step, p.replay, p.models, p.rngs.replay);
+  clock.lap(phases.refresh);
   // Algorithm 3, lines 9-12: the models and the agent's own networks on N real transitions.
   const TransitionBatch b = p.replay.sample(p.batch, p.rngs.replay);
   p.model.train(b, p.replay, p.rngs.dropout);
+  clock.lap(phases.model);
   if (p.rollout.rule().expands_targets()) {
     if (!targets.train) check_target_hook(p.rollout, false, "this agent");
     // STEVE: the rollout from s' only shapes the real batch's targets.
@@ -205,10 +233,13 @@ UpdateInfo dyna_update(int64_t env_step, const DynaParts& p, const std::function
     record_value_divisor(p.rollout, info);
     const torch::Tensor depth = sim.expansion.depth.masked_select(active);
     info.mean_horizon = depth.numel() ? depth.to(torch::kDouble).mean().item<double>() : 0.0;
+    clock.lap(phases.rollout);
     targets.train(b, expanded_targets(b.rewards, b.terminated, sim.expansion, targets.gamma));
+    clock.lap(phases.real);
     return info;
   }
   train_real(b);
+  clock.lap(phases.real);
   // Lines 13-19: roll out from the sampled s', train on N_rollout simulated transitions.
   learn_from_rollout(p.rollout, b, p.models, p.rollout_samples, p.rngs.dropout, p.rngs.replay, train_simulated, info,
                      &p.replay);

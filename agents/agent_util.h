@@ -137,6 +137,18 @@ UpdateInfo dyna_update(int64_t env_step, const DynaParts& parts,
                        const std::function<void(const TransitionBatch&)>& train_simulated,
                        const TargetHook& targets = TargetHook());
 
+/// Wall seconds of the Dyna step's phases on the calling thread since it started (or since the
+/// caller last reset it): where an agent's learning time goes (bench_agents prints them).
+/// Instrumentation only; nothing reads it inside the library. `refresh`: f's refit and the
+/// rollout's on_env_step (rule schedules, normalizer refresh); `model`: the replay sample and
+/// one model step on f and r; `real`: train_real (or STEVE's target training); `rollout`: the
+/// rollout itself; `simulated`: the pick and train_simulated (and the novelty diagnostic when on).
+struct DynaPhaseSeconds {
+  double refresh = 0, model = 0, real = 0, rollout = 0, simulated = 0;
+  double total() const { return refresh + model + real + rollout + simulated; }
+};
+DynaPhaseSeconds& dyna_phase_seconds();
+
 /// The rollout an agent uses: `given` when set (a user's ready-made Rollout), else one built
 /// from `options`.
 std::unique_ptr<Rollout> make_agent_rollout(const RolloutOptions& options, std::unique_ptr<Rollout> given);

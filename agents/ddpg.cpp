@@ -145,13 +145,25 @@ double DdpgAgent::train_critics(const torch::Tensor& states, const torch::Tensor
                                    : torch::Tensor();
     const torch::Tensor xj = rows.defined() ? x.index_select(0, rows) : x;
     const torch::Tensor yj = rows.defined() ? ys[j].index_select(0, rows) : ys[j];
-    const torch::Tensor q = critics_[j]->forward_sampled(xj, rngs_.dropout).squeeze(-1);
-    critic_loss += optimize(*opt_critics_[j], torch::mse_loss(q, yj), weight);
+    const torch::Tensor target = yj.to(torch::kFloat32).unsqueeze(1);
+    critic_loss += optimize(*opt_critics_[j], [&] { return critics_[j]->mse_backward(xj, target, rngs_.dropout); }, weight);
   }
-  // The actor follows the critics' deterministic mean; the critics' gradients from this loss
-  // are cleared by their own zero_grad before their next step.
-  const torch::Tensor qa = critic_mean(critics_, torch::cat({states, scale(actor_->forward(states))}, -1));
-  optimize(*opt_actor_, -qa.mean(), weight);
+  // The actor follows the critics' deterministic mean: loss -mean_i Q(s_i, scale(actor(s_i))),
+  // its gradient by hand, through the critics' inputs only (their parameters get none).
+  torch::NoGradGuard no_grad;
+  const int64_t n = states.size(0);
+  const torch::Tensor t = torch::tanh(actor_->forward(states));
+  const torch::Tensor half = (high_ - low_) / 2;
+  const torch::Tensor xa = torch::cat({states, (low_ + high_) / 2 + half * t}, -1);
+  const double loss = -critic_mean(critics_, xa).mean().item<double>();
+  const torch::Tensor dq = torch::full({n, 1}, -1.0 / static_cast<double>(n * static_cast<int64_t>(critics_.size())));
+  torch::Tensor da = torch::zeros({n, action_dim_});
+  for (Mlp& c : critics_) da.add_(c->backward_from(xa, dq, /*params=*/false, /*input_grad=*/true).narrow(1, state_dim_, action_dim_));
+  const torch::Tensor draw = da * half * (1 - t * t);
+  optimize(*opt_actor_, [&] {
+    actor_->backward_from(states, draw, /*params=*/true, /*input_grad=*/false);
+    return loss;
+  }, weight);
   soft_update(*actor_target_, *actor_, config_.tau);
   for (size_t j = 0; j < critics_.size(); ++j) soft_update(*critic_targets_[j], *critics_[j], config_.tau);
   return critic_loss / static_cast<double>(critics_.size());

@@ -148,8 +148,8 @@ double DynaQAgent::train_member(size_t j, const torch::Tensor& states, const tor
   const torch::Tensor s = rows.defined() ? states.index_select(0, rows) : states;
   const torch::Tensor a = rows.defined() ? actions.index_select(0, rows) : actions;
   const torch::Tensor t = rows.defined() ? y.index_select(0, rows) : y;
-  const torch::Tensor q_sa = qs_[j]->forward_sampled(s, rngs_.dropout).gather(1, a.unsqueeze(1)).squeeze(1);
-  return optimize(*opts_[j], torch::mse_loss(q_sa, t), weight);
+  // The loss on Q(s, a) of the taken actions, its gradient by hand (no autograd graph).
+  return optimize(*opts_[j], [&] { return qs_[j]->selected_mse_backward(s, a, t, rngs_.dropout); }, weight);
 }
 
 double DynaQAgent::train_q(const torch::Tensor& states, const torch::Tensor& actions, const torch::Tensor& rewards,

@@ -33,6 +33,8 @@ ar_add_main(calibrate_rollout calibrate_rollout.cpp)
 
 # Speed of V-learning on the peer's workload (docs/performance.md).
 ar_add_main(bench_vlearning bench_vlearning.cpp)
+# The same for any registered agent, with where its learning time goes.
+ar_add_main(bench_agents bench_agents.cpp)
 
 # Google Benchmark microbenchmarks of the hot pieces (docs/performance.md).
 find_package(benchmark REQUIRED)
@@ -44,6 +46,6 @@ target_link_libraries(bench_micro PRIVATE benchmark::benchmark)
 if(AR_INSTALL)
 install(TARGETS ar_compare_agents EXPORT adaptive_rolloutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(FILES compare_agents_main.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout/experiments)
-install(TARGETS paper_cartpole compare_agents calibrate_rollout fit_models env_replay bench_vlearning RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS paper_cartpole compare_agents calibrate_rollout fit_models env_replay bench_vlearning bench_agents RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES plot_paper_cartpole.gp plot_returns.gp plot_calibration.gp DESTINATION ${CMAKE_INSTALL_DATADIR}/adaptive_rollout)
 endif()

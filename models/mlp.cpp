@@ -283,6 +283,32 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
        << options_.in() << "] and [N, " << options_.out() << "]";
     throw std::invalid_argument(os.str());
   }
+  return backward_mse(x, target, torch::Tensor(), gen);
+}
+
+double MlpImpl::selected_mse_backward(const torch::Tensor& x, const torch::Tensor& columns, const torch::Tensor& target,
+                                      at::Generator& gen) {
+  check_input(x, "selected_mse_backward");
+  if (x.dim() != 2 || columns.dim() != 1 || columns.scalar_type() != torch::kLong || columns.size(0) != x.size(0) ||
+      target.dim() != 1 || target.size(0) != x.size(0)) {
+    std::ostringstream os;
+    os << "Mlp::selected_mse_backward: input " << x.sizes() << ", columns " << columns.sizes() << " ("
+       << columns.scalar_type() << ") and target " << target.sizes() << " are invalid; expected [N, " << options_.in()
+       << "], [N] int64 and [N]";
+    throw std::invalid_argument(os.str());
+  }
+  if (columns.numel() > 0) {
+    const int64_t lo = columns.min().item<int64_t>(), hi = columns.max().item<int64_t>();
+    if (lo < 0 || hi >= options_.out()) {
+      throw std::invalid_argument("Mlp::selected_mse_backward: column " + std::to_string(lo < 0 ? lo : hi) +
+                                  " is invalid; expected one in [0, " + std::to_string(options_.out()) + ")");
+    }
+  }
+  return backward_mse(x, target, columns, gen);
+}
+
+double MlpImpl::backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns,
+                             at::Generator& gen) {
   torch::NoGradGuard no_grad;
   const int64_t n = x.size(0);
   const size_t hidden = weights_.size() - 1;
@@ -305,8 +331,19 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
     act[l] = activation(std::move(z));
     h[l + 1] = masks.empty() ? act[l] : act[l] * masks[l];
   }
-  const torch::Tensor diff = torch::addmm(biases_[hidden], h[hidden], weights_[hidden].t()) - target;
+  const torch::Tensor out = torch::addmm(biases_[hidden], h[hidden], weights_[hidden].t());
+  const torch::Tensor index = columns.defined() ? columns.unsqueeze(1) : torch::Tensor();
+  const torch::Tensor diff = columns.defined() ? out.gather(1, index).squeeze(1) - target : out - target;
   const double loss = diff.square().mean().item<double>();
+  // d loss / d output: only the selected column of each row has one.
+  torch::Tensor dz = diff * (2.0 / static_cast<double>(diff.numel()));
+  if (columns.defined()) dz = torch::zeros_like(out).scatter_(1, index, dz.unsqueeze(1));
+  backprop(h, act, masks, std::move(dz), /*params=*/true, /*input_grad=*/false);
+  return loss;
+}
+
+torch::Tensor MlpImpl::backprop(const std::vector<torch::Tensor>& h, const std::vector<torch::Tensor>& act,
+                                const std::vector<torch::Tensor>& masks, torch::Tensor dz, bool params, bool input_grad) {
   const auto accumulate = [](const torch::Tensor& p, torch::Tensor g) {
     if (p.grad().defined()) {
       const_cast<torch::Tensor&>(p).mutable_grad().add_(g);
@@ -314,19 +351,41 @@ double MlpImpl::mse_backward(const torch::Tensor& x, const torch::Tensor& target
       const_cast<torch::Tensor&>(p).mutable_grad() = std::move(g);
     }
   };
-  torch::Tensor dz = diff * (2.0 / static_cast<double>(diff.numel()));  // d loss / d output
-  for (size_t l = hidden + 1; l-- > 0;) {
+  for (size_t l = weights_.size(); l-- > 0;) {
     const bool fast = kernels::dense_affine_takes(weights_[l].size(1));
-    torch::Tensor dw = fast ? fast_affine(dz.t().contiguous(), h[l], torch::Tensor()) : torch::Tensor();  // [out_l, in_l]
-    accumulate(weights_[l], dw.defined() ? dw : dz.t().mm(h[l]));
-    accumulate(biases_[l], dz.sum(0));
-    if (l == 0) break;
+    if (params) {
+      torch::Tensor dw = fast ? fast_affine(dz.t().contiguous(), h[l], torch::Tensor()) : torch::Tensor();  // [out_l, in_l]
+      accumulate(weights_[l], dw.defined() ? dw : dz.t().mm(h[l]));
+      accumulate(biases_[l], dz.sum(0));
+    }
+    if (l == 0 && !input_grad) break;
     torch::Tensor dh = fast ? fast_affine(dz, weights_[l], torch::Tensor()) : torch::Tensor();  // [N, in_l]
     if (!dh.defined()) dh = dz.mm(weights_[l]);
+    if (l == 0) return dh;
     if (!masks.empty()) dh.mul_(masks[l - 1]);
     dz = torch::tanh_backward(dh, act[l - 1]);
   }
-  return loss;
+  return torch::Tensor();
+}
+
+torch::Tensor MlpImpl::backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad) {
+  check_input(x, "backward_from");
+  if (x.dim() != 2 || grad_out.dim() != 2 || grad_out.size(0) != x.size(0) || grad_out.size(1) != options_.out()) {
+    std::ostringstream os;
+    os << "Mlp::backward_from: input " << x.sizes() << " and output gradient " << grad_out.sizes()
+       << " are invalid; expected [N, " << options_.in() << "] and [N, " << options_.out() << "]";
+    throw std::invalid_argument(os.str());
+  }
+  torch::NoGradGuard no_grad;
+  const size_t hidden = weights_.size() - 1;
+  count_flops(x.size(0), /*with_backward=*/true);
+  std::vector<torch::Tensor> h(hidden + 1), act(hidden);
+  h[0] = x;
+  for (size_t l = 0; l < hidden; ++l) {
+    act[l] = activation(torch::addmm(biases_[l], h[l], weights_[l].t()));
+    h[l + 1] = act[l];
+  }
+  return backprop(h, act, {}, grad_out.to(torch::kFloat32), params, input_grad);
 }
 
 DropoutMasks MlpImpl::sample_masks(int64_t particles, at::Generator& gen) const {

@@ -92,6 +92,18 @@ class MlpImpl : public torch::nn::Module {
   /// mse_loss(forward_sampled(x, gen), target).backward() does, in about half the tensor ops
   /// and without the autograd engine. x [N, in], target [N, out] -> the loss.
   double mse_backward(const torch::Tensor& x, const torch::Tensor& target, at::Generator& gen);
+  /// The same for the one output column of each row that `columns` selects (a Q-learning loss):
+  /// exactly what mse_loss(forward_sampled(x, gen).gather(1, columns.unsqueeze(1)).squeeze(1),
+  /// target).backward() does, with the same draws. x [N, in], columns [N] int64 in [0, out),
+  /// target [N] -> the loss. Throws std::invalid_argument on other shapes or a column outside.
+  double selected_mse_backward(const torch::Tensor& x, const torch::Tensor& columns, const torch::Tensor& target,
+                               at::Generator& gen);
+  /// Backward through the deterministic pass forward(x) from an output gradient, without
+  /// autograd: grad_out [N, out] is dL/dy. With `params` every parameter's gradient is added to
+  /// its grad (defined if it was not), as forward(x).backward(grad_out) would; with `input_grad`
+  /// it returns dL/dx [N, in] (else an undefined tensor). x [N, in]. Equals autograd's to float
+  /// rounding (test Mlp.BackwardFromEqualsAutograd). Throws std::invalid_argument on other shapes.
+  torch::Tensor backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad);
   /// Samples masks for K particles from `gen` (see DropoutMasks).
   DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
 
@@ -112,6 +124,12 @@ class MlpImpl : public torch::nn::Module {
   torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
   // run() through kernels::small_mlp_forward (no autograd); undefined for a layout it does not take.
   torch::Tensor run_small(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
+  // The backward loop shared by the hand-written passes: from dz = dL/d(output) down through
+  // the layers whose inputs are h (h[l + 1] = act[l] * mask[l]); returns dL/dx when input_grad.
+  torch::Tensor backprop(const std::vector<torch::Tensor>& h, const std::vector<torch::Tensor>& act,
+                         const std::vector<torch::Tensor>& masks, torch::Tensor dz, bool params, bool input_grad);
+  // mse_backward's body: `columns` undefined for every output, else the selected one per row.
+  double backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns, at::Generator& gen);
 
   // weight(1) transposed for the MC-dropout kernel, recomputed when the weight changes. Not
   // safe for concurrent forward passes on one Mlp (neither is anything else in a torch Module).

@@ -120,6 +120,12 @@ if(AR_BUILD_EXPERIMENTS)
     PASS_REGULAR_EXPRESSION "\"strategy\": \"fixed2\".*\"steps\": 60,.*\"steps_per_s\": [0-9].*\"mflop_per_step\": [0-9].*\"peak_rss_mb\": [0-9]")
   add_test(NAME bench_vlearning.rejects_bad_strategy COMMAND $<TARGET_FILE:bench_vlearning> --strategy fixed7x --steps 5)
   set_tests_properties(bench_vlearning.rejects_bad_strategy PROPERTIES WILL_FAIL TRUE)
+  add_test(NAME bench_agents.smoke COMMAND $<TARGET_FILE:bench_agents> --agent ddpg:random_steps=20:learning_starts=20
+           --env Pendulum-v1 --strategy fixed2 --steps 60)
+  set_tests_properties(bench_agents.smoke PROPERTIES
+    PASS_REGULAR_EXPRESSION "\"agent\": \"ddpg.*\"strategy\": \"fixed2\".*\"steps\": 60,.*\"steps_per_s\": [0-9].*\"share_rollout\": 0[.][0-9].*\"share_other\": 0[.][0-9]")
+  add_test(NAME bench_agents.rejects_bad_strategy COMMAND $<TARGET_FILE:bench_agents> --strategy fixed7x --steps 5)
+  set_tests_properties(bench_agents.rejects_bad_strategy PROPERTIES WILL_FAIL TRUE)
   add_test(NAME bench_micro.smoke COMMAND $<TARGET_FILE:bench_micro> --benchmark_min_time=0)
   set_tests_properties(bench_micro.smoke PROPERTIES PASS_REGULAR_EXPRESSION "BM_LearnStep/adaptive_unnorm")
   if(Python3_Interpreter_FOUND)
@@ -134,6 +140,12 @@ if(AR_BUILD_EXPERIMENTS)
               --bench $<TARGET_FILE:bench_vlearning> --labels fixed2,random-stop:mean=2 --uncertainty ensemble:e=2
               --steps 40 --repeats 1)
     set_tests_properties(rule_costs.smoke PROPERTIES PASS_REGULAR_EXPRESSION "\\| random-stop:mean=2 \\| ensemble:e=2 \\|")
+    # Two builds side by side (here the same one twice), any agent (no timing asserted).
+    add_test(NAME agent_speed.smoke
+      COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/agent_speed.py
+              --bin $<TARGET_FILE:compare_agents> --bin $<TARGET_FILE:compare_agents> --agent dynaq --env CartPole-v1
+              --strategy fixed2 --episodes 3 --repeats 1)
+    set_tests_properties(agent_speed.smoke PROPERTIES PASS_REGULAR_EXPRESSION "\\| [0-9.]+ \\| [0-9.]+-[0-9.]+ \\| [0-9]+ \\| 1[.]00x \\|")
   endif()
 endif()
 

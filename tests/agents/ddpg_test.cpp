@@ -56,6 +56,32 @@ TEST(Ddpg, TrainStepSoftUpdatesTheTargetsByTau) {
   EXPECT_TRUE(torch::allclose(agent->critic_target()->weight(0), 0.9 * before + 0.1 * online, 1e-5, 1e-6));
 }
 
+TEST(Ddpg, TheActorStepFollowsTheCriticsGradientAtItsActions) {
+  // Adam's first step moves each parameter by -lr * g / (|g| + eps): its sign is that of -g. g is
+  // the autograd gradient of -mean Q(s, scale(actor(s))) under the critic the actor step used
+  // (the one after the critic's own step), at the actor's parameters before the step.
+  Pendulum env;
+  auto agent = make_ddpg("none", 4, env);
+  at::Generator g = make_generator(5);
+  Mlp before(agent->actor()->options(), g);
+  hard_update(*before, *agent->actor());
+  const torch::Tensor states = torch::randn({16, 3}, g);
+  agent->train_step(states, torch::zeros({16, 1}), torch::randn({16}, g), torch::randn({16, 3}, g),
+                    torch::zeros({16}, torch::kBool));
+  const torch::Tensor a = 2 * torch::tanh(before->forward(states));  // Pendulum's box is [-2, 2]
+  (-agent->critic_net()->forward(torch::cat({states, a}, -1)).mean()).backward();
+  int64_t checked = 0;
+  for (size_t i = 0; i < before->num_linear_layers(); ++i) {
+    for (const auto& [p, q] : {std::pair{before->weight(i), agent->actor()->weight(i)}, std::pair{before->bias(i), agent->actor()->bias(i)}}) {
+      const torch::Tensor grad = p.grad(), step = (q - p).detach();
+      const torch::Tensor clear = grad.abs() > 1e-5;  // away from 0, where rounding could flip the sign
+      EXPECT_TRUE(torch::equal(step.sign().masked_select(clear), (-grad).sign().masked_select(clear))) << "layer " << i;
+      checked += clear.sum().item<int64_t>();
+    }
+  }
+  EXPECT_GT(checked, 100);
+}
+
 TEST(Ddpg, ActionsStayInsideTheBoxAndValueSamplesHaveShapeKB) {
   Pendulum env;
   auto agent = make_ddpg("none", 3, env);

@@ -301,6 +301,66 @@ TEST(Mlp, HandWrittenMseBackwardEqualsAutograd) {
   }
 }
 
+TEST(Mlp, SelectedMseBackwardEqualsAutogradOfTheGatheredLoss) {
+  for (int64_t layers : {1, 2}) {
+    for (double p : {0.0, 0.1}) {
+      Mlp a = make_mlp(MlpOptions(5, 3).hidden(64).hidden_layers(layers).dropout(p), 9);
+      Mlp b = make_mlp(MlpOptions(5, 3).hidden(64).hidden_layers(layers).dropout(p), 9);
+      at::Generator gx = make_generator(10), ga = make_generator(11), gb = make_generator(11);
+      const torch::Tensor x = torch::randn({12, 5}, gx), y = torch::randn({12}, gx);
+      const torch::Tensor cols = torch::randint(3, {12}, gx, torch::kLong);
+      double ours = 0, theirs = 0;
+      for (int rep = 0; rep < 2; ++rep) {  // the second pass adds to the first's gradients
+        ours = a->selected_mse_backward(x, cols, y, ga);
+        const torch::Tensor loss = torch::mse_loss(b->forward_sampled(x, gb).gather(1, cols.unsqueeze(1)).squeeze(1), y);
+        loss.backward();
+        theirs = loss.item<double>();
+      }
+      EXPECT_NEAR(ours, theirs, 1e-6 * std::abs(theirs)) << "layers " << layers << " p " << p;
+      for (size_t i = 0; i < a->num_linear_layers(); ++i) {
+        EXPECT_TRUE(torch::allclose(a->weight(i).grad(), b->weight(i).grad(), 1e-5, 1e-6)) << layers << " " << p << " " << i;
+        EXPECT_TRUE(torch::allclose(a->bias(i).grad(), b->bias(i).grad(), 1e-5, 1e-6)) << layers << " " << p << " " << i;
+      }
+      // Rows never selected give their unselected columns no gradient: the output bias of a
+      // column nobody chose stays 0.
+      const torch::Tensor only0 = torch::zeros({12}, torch::kLong);
+      Mlp c = make_mlp(MlpOptions(5, 3).hidden(64).hidden_layers(layers).dropout(p), 9);
+      c->selected_mse_backward(x, only0, y, ga);
+      const torch::Tensor gb_out = c->bias(c->num_linear_layers() - 1).grad();
+      EXPECT_NE(gb_out[0].item<float>(), 0.0f);
+      EXPECT_EQ(gb_out[1].item<float>(), 0.0f);
+      EXPECT_EQ(gb_out[2].item<float>(), 0.0f);
+      EXPECT_THROW(a->selected_mse_backward(x, cols + 3, y, ga), std::invalid_argument);
+      EXPECT_THROW(a->selected_mse_backward(x, cols.to(torch::kInt), y, ga), std::invalid_argument);
+      EXPECT_THROW(a->selected_mse_backward(x, cols, y.unsqueeze(1), ga), std::invalid_argument);
+    }
+  }
+}
+
+TEST(Mlp, BackwardFromEqualsAutograd) {
+  for (int64_t width : {12, 80}) {
+    for (int64_t layers : {1, 2}) {
+      Mlp a = make_mlp(MlpOptions(5, 2).hidden(width).hidden_layers(layers).dropout(0.1), 9);
+      Mlp b = make_mlp(MlpOptions(5, 2).hidden(width).hidden_layers(layers).dropout(0.1), 9);
+      at::Generator gx = make_generator(10);
+      const torch::Tensor x = torch::randn({12, 5}, gx), g = torch::randn({12, 2}, gx);
+      const torch::Tensor xb = x.clone().requires_grad_(true);
+      b->forward(xb).backward(g);
+      // Parameters only, then the input only: each part alone equals autograd's.
+      EXPECT_FALSE(a->backward_from(x, g, /*params=*/true, /*input_grad=*/false).defined());
+      for (size_t i = 0; i < a->num_linear_layers(); ++i) {
+        EXPECT_TRUE(torch::allclose(a->weight(i).grad(), b->weight(i).grad(), 1e-5, 1e-6)) << width << " " << layers << " " << i;
+        EXPECT_TRUE(torch::allclose(a->bias(i).grad(), b->bias(i).grad(), 1e-5, 1e-6)) << width << " " << layers << " " << i;
+      }
+      const torch::Tensor before = a->weight(0).grad().clone();
+      const torch::Tensor dx = a->backward_from(x, g, /*params=*/false, /*input_grad=*/true);
+      EXPECT_TRUE(torch::allclose(dx, xb.grad(), 1e-5, 1e-6)) << width << " " << layers;
+      EXPECT_TRUE(torch::equal(a->weight(0).grad(), before)) << "params=false leaves the gradients alone";
+      EXPECT_THROW(a->backward_from(x, g.narrow(1, 0, 1), true, false), std::invalid_argument);
+    }
+  }
+}
+
 TEST(Mlp, FreshMasksDifferBetweenRows) {
   Mlp net = make_mlp(MlpOptions(3, 1).hidden(64).dropout(0.2));
   at::Generator g = make_generator(17);
