@@ -120,7 +120,7 @@ if(AR_BUILD_EXPERIMENTS)
     PASS_REGULAR_EXPRESSION "\"strategy\": \"fixed2\".*\"steps\": 60,.*\"steps_per_s\": [0-9].*\"mflop_per_step\": [0-9].*\"peak_rss_mb\": [0-9]")
   add_test(NAME bench_vlearning.rejects_bad_strategy COMMAND $<TARGET_FILE:bench_vlearning> --strategy fixed7x --steps 5)
   set_tests_properties(bench_vlearning.rejects_bad_strategy PROPERTIES WILL_FAIL TRUE)
-  add_test(NAME bench_agents.smoke COMMAND $<TARGET_FILE:bench_agents> --agent ddpg:random_steps=20:learning_starts=20
+  add_test(NAME bench_agents.smoke COMMAND $<TARGET_FILE:bench_agents> --agent ddpg:random_steps=20:learning_starts=20:batch=16
            --env Pendulum-v1 --strategy fixed2 --steps 60)
   set_tests_properties(bench_agents.smoke PROPERTIES
     PASS_REGULAR_EXPRESSION "\"agent\": \"ddpg.*\"strategy\": \"fixed2\".*\"steps\": 60,.*\"steps_per_s\": [0-9].*\"share_rollout\": 0[.][0-9].*\"share_other\": 0[.][0-9]")
