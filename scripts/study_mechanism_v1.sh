@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Issue 15 parts 4a/4b: why adaptive rollout loses on CartPole-v1. The first 10-seed block of
+# scripts/study_cartpole_v1.sh found adaptive below none and below a random stop of the same mean
+# horizon, its worst seeds being those with the shortest horizons (docs/results.md). This runs
+# the ablations of scripts/study_figure2.sh on that setting: V-learning, CartPole-v1, 100
+# episodes, --preset defaults, 10 seeds (0-9), every run logging the diagnostics of episodes.csv
+# (policy_change on 256 probe states; mean_novelty and mean_real_novelty against 512 replay
+# states; mean_sim_trained, value_divisor, mean_value_variance). Arms, one folder each:
+#   base/          adaptive (the same runs as the study's adaptive seeds 0-9: V-learning's
+#                  arithmetic is that of the study's pinned binary, so their returns must match
+#                  runs/study_cartpole_v1/defaults/adaptive, a check of this script),
+#                  adaptive:freeze=5000 (the replay divisor frozen after env step 5000),
+#                  fixed1
+#   sim_min16/     adaptive, --sim-update min:n=16 (no update on fewer than 16 transitions)
+#   sim_weight/    adaptive, --sim-update weight (loss x picked / N_rollout)
+#   fixed1_ns8/    fixed1, --rollout-samples 8 (a handful of simulated transitions, no rule)
+# The simulated-update hypothesis predicts that sim_min16 and sim_weight close most of the gap
+# to none (AUC about 390 at these seeds) and that fixed1 with 8 samples falls below fixed1; the
+# divisor hypothesis predicts the frozen divisor closes it instead. Resumable (checkpoints every
+# 10 episodes); the binary is pinned in <out>/.bin. Statistics: <out>/all/statistics.md.
+#   scripts/study_mechanism_v1.sh [out, default runs/study_mechanism_v1] [SEEDS, default 10]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+out="${1:-runs/study_mechanism_v1}"
+seeds="${2:-10}"
+[[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_mechanism_v1.sh: seed count '$seeds' is not a positive integer; expected e.g. 10" >&2; exit 2; }
+source scripts/study_lib.sh
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+pin_binary "$out" paper_cartpole
+bin="$out/.bin/paper_cartpole"
+# STUDY_EPISODES shortens every run, for a smoke test of this script only.
+episodes="${STUDY_EPISODES:-100}"
+common=(--env CartPole-v1 --episodes "$episodes" --preset defaults --jobs 2 --checkpoint-every 10 --log-level warn
+        --probe-states 256 --novelty-reference 512 --plot-script "$root/experiments/plot_paper_cartpole.gp")
+
+run() {  # folder, seeds, strategies, extra flags...
+  local dir="$1" n="$2" strategies="$3"
+  shift 3
+  logged_run "$out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
+    "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@"
+}
+
+run base "$seeds" adaptive,adaptive:freeze=5000,fixed1
+run sim_min16 "$seeds" adaptive --sim-update min:n=16
+run sim_weight "$seeds" adaptive --sim-update weight
+run fixed1_ns8 "$seeds" fixed1 --rollout-samples 8
+
+mkdir -p "$out/all"
+for d in base sim_min16 sim_weight fixed1_ns8; do
+  for s in "$out/$d"/*/; do
+    s="$(basename "$s")"
+    [ -n "$(ls "$out/$d/$s" | grep '^seed_' || true)" ] || continue
+    name="$s"
+    [ "$d" = base ] || name="$s@$d"
+    ln -sfn "$(realpath "$out/$d/$s")" "$out/all/$name"
+  done
+done
+window=$((episodes < 10 ? episodes : 10))
+/usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 --window "$window" --detect 25 \
+  --write "$out/all" --pairs "adaptive@sim_min16:adaptive,adaptive@sim_weight:adaptive,adaptive:freeze=5000:adaptive,\
+fixed1@fixed1_ns8:fixed1" > /dev/null
+echo "study_mechanism_v1.sh: statistics in $out/all/statistics.md"
