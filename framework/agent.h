@@ -65,7 +65,9 @@ struct UpdateInfo {
   /// Novelty of the simulated transitions trained on (RolloutOptions::record_novelty_): the mean
   /// over them of the distance from s' to the nearest reference replay state, in units of the
   /// replay's per-dimension standard deviation (nearest_replay_distance); real_novelty is the
-  /// same for the real batch's s', the baseline. NaN when not recorded or nothing was trained on.
+  /// same for the real batch's s', the baseline (while the replay holds at most the reference
+  /// count, the real s' are themselves references, at distance about 0). NaN when not recorded
+  /// or nothing was trained on.
   double novelty = std::numeric_limits<double>::quiet_NaN();
   double real_novelty = std::numeric_limits<double>::quiet_NaN();
 };

@@ -290,7 +290,23 @@ FrozenNormalization::FrozenNormalization(std::unique_ptr<VarianceNormalizer> inn
 void FrozenNormalization::on_env_step(int64_t env_step, const ReplayBuffer& replay,
                                       const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
                                       int64_t particles, at::Generator& gen) {
-  if (env_step <= after_) inner_->on_env_step(env_step, replay, value_samples, particles, gen);
+  if (env_step <= after_) {
+    inner_->on_env_step(env_step, replay, value_samples, particles, gen);
+    ++passed_;
+    return;
+  }
+  // The rollout calls this from the first learning step on: a freeze step before it would leave
+  // the divisors at their initial 1 without a word.
+  if (passed_ == 0) {
+    throw std::invalid_argument("normalizer freeze = " + std::to_string(after_) + " comes before its first refresh (the first "
+                                "learning step is env step " + std::to_string(env_step) +
+                                "); expected a freeze step after learning starts");
+  }
+}
+
+void FrozenNormalization::serialize(StateArchive& archive) {
+  inner_->serialize(archive);
+  archive.value("refreshes_passed", passed_);
 }
 
 SteveRule::SteveRule(int64_t h) : h_(h) {

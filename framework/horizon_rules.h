@@ -240,7 +240,8 @@ class RunningNormalization final : public VarianceNormalizer {
 /// env_step <= after, then its divisors stay as they were (the rule key `freeze`; issue 15 part
 /// 4b's test of whether the divisor's movement drives the horizon). Checkpoints are the inner
 /// normalizer's. Throws std::invalid_argument when `inner` is null, does not refresh
-/// (VarianceNormalizer::refreshing), or after < 1.
+/// (VarianceNormalizer::refreshing), or after < 1; on_env_step throws it when the first call
+/// comes after `after` (the freeze would precede every refresh and keep the divisors at 1).
 class FrozenNormalization final : public VarianceNormalizer {
  public:
   FrozenNormalization(std::unique_ptr<VarianceNormalizer> inner, int64_t after);
@@ -249,7 +250,8 @@ class FrozenNormalization final : public VarianceNormalizer {
   torch::Tensor value(const torch::Tensor& var) const override { return inner_->value(var); }
   bool model_in_value_units() const override { return inner_->model_in_value_units(); }
   bool refreshing() const override { return true; }
-  void serialize(StateArchive& archive) override { inner_->serialize(archive); }
+  /// The inner normalizer's state and the count of refreshes passed through.
+  void serialize(StateArchive& archive) override;
   void on_env_step(int64_t env_step, const ReplayBuffer& replay,
                    const std::function<torch::Tensor(const torch::Tensor&, int64_t)>& value_samples,
                    int64_t particles, at::Generator& gen) override;
@@ -260,6 +262,7 @@ class FrozenNormalization final : public VarianceNormalizer {
  private:
   std::unique_ptr<VarianceNormalizer> inner_;
   int64_t after_;
+  int64_t passed_ = 0;  // on_env_step calls passed through to inner_
 };
 
 }  // namespace ar

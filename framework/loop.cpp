@@ -238,7 +238,9 @@ void metrics(StateArchive& archive, const std::string& key, std::vector<Metrics>
     const bool width = t.defined() && t.dim() == 2 && (t.size(1) == columns || (older_columns > 0 && t.size(1) == older_columns));
     if (!width || t.scalar_type() != torch::kFloat64) {
       throw std::runtime_error("checkpoint '" + archive.path() + "': " + key + " is not a table of " +
-                               std::to_string(columns) + " float64 columns" +
+                               std::to_string(columns) +
+                               (older_columns > 0 ? " (or, from an earlier version, " + std::to_string(older_columns) + ")" : std::string()) +
+                               " float64 columns" +
                                (t.defined() && t.dim() == 2 ? " (it has " + std::to_string(t.size(1)) +
                                                                   "; a checkpoint of an older version: finish its run with "
                                                                   "that version, or remove the file to start the run again)"

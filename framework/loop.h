@@ -43,7 +43,8 @@ struct EpisodeMetrics {
 /// The probe states of the policy-change diagnostic (LoopOptions::probe_states_): `count`
 /// observations met by uniformly random actions from `env.reset(seed)` on (a reset after each
 /// episode end; terminal observations are not kept), the actions drawn from a splitmix64 stream
-/// seeded with `seed`. A function of (env type, count, seed) alone. Leaves `env` mid-episode:
+/// seeded with `seed`. A function of the env (its type and options, such as the step limit),
+/// count and seed alone. Leaves `env` mid-episode:
 /// reset it (with a seed) before using it again. count >= 1.
 std::vector<Eigen::VectorXf> probe_states(Env& env, int64_t count, uint64_t seed);
 

@@ -57,29 +57,38 @@ TEST(Ddpg, TrainStepSoftUpdatesTheTargetsByTau) {
 }
 
 TEST(Ddpg, TheActorStepFollowsTheCriticsGradientAtItsActions) {
-  // Adam's first step moves each parameter by -lr * g / (|g| + eps): its sign is that of -g. g is
-  // the autograd gradient of -mean Q(s, scale(actor(s))) under the critic the actor step used
-  // (the one after the critic's own step), at the actor's parameters before the step.
-  Pendulum env;
-  auto agent = make_ddpg("none", 4, env);
-  at::Generator g = make_generator(5);
-  Mlp before(agent->actor()->options(), g);
-  hard_update(*before, *agent->actor());
-  const torch::Tensor states = torch::randn({16, 3}, g);
-  agent->train_step(states, torch::zeros({16, 1}), torch::randn({16}, g), torch::randn({16, 3}, g),
-                    torch::zeros({16}, torch::kBool));
-  const torch::Tensor a = 2 * torch::tanh(before->forward(states));  // Pendulum's box is [-2, 2]
-  (-agent->critic_net()->forward(torch::cat({states, a}, -1)).mean()).backward();
-  int64_t checked = 0;
-  for (size_t i = 0; i < before->num_linear_layers(); ++i) {
-    for (const auto& [p, q] : {std::pair{before->weight(i), agent->actor()->weight(i)}, std::pair{before->bias(i), agent->actor()->bias(i)}}) {
-      const torch::Tensor grad = p.grad(), step = (q - p).detach();
-      const torch::Tensor clear = grad.abs() > 1e-5;  // away from 0, where rounding could flip the sign
-      EXPECT_TRUE(torch::equal(step.sign().masked_select(clear), (-grad).sign().masked_select(clear))) << "layer " << i;
-      checked += clear.sum().item<int64_t>();
+  // The actor's step uses the hand-written gradient of -mean_i mean_j Q_j(s_i, scale(actor(s_i)))
+  // under the critics the step used (those after their own step), at the actor's parameters
+  // before the step. optimize() zeroes the gradients before adding them, so after the step the
+  // actor's grads are exactly that gradient: compared with autograd's, for one critic and an
+  // ensemble of two. Adam's first step moves each parameter by -lr * g / (|g| + eps), so the
+  // step's sign is also checked against -g.
+  for (const std::string& critics : {std::string("dropout"), std::string("ensemble:e=2")}) {
+    Pendulum env;
+    DdpgConfig c;
+    c.critic_uncertainty = critics;
+    auto agent = make_ddpg("none", 4, env, c);
+    at::Generator g = make_generator(5);
+    Mlp before(agent->actor()->options(), g);
+    hard_update(*before, *agent->actor());
+    const torch::Tensor states = torch::randn({16, 3}, g);
+    agent->train_step(states, torch::zeros({16, 1}), torch::randn({16}, g), torch::randn({16, 3}, g),
+                      torch::zeros({16}, torch::kBool));
+    const torch::Tensor x = torch::cat({states, 2 * torch::tanh(before->forward(states))}, -1);  // box [-2, 2]
+    torch::Tensor q = agent->critic_net(0)->forward(x);
+    for (int64_t m = 1; m < agent->critic_members(); ++m) q = q + agent->critic_net(static_cast<size_t>(m))->forward(x);
+    (-(q / static_cast<double>(agent->critic_members())).mean()).backward();
+    int64_t checked = 0;
+    for (size_t i = 0; i < before->num_linear_layers(); ++i) {
+      for (const auto& [p, r] : {std::pair{before->weight(i), agent->actor()->weight(i)}, std::pair{before->bias(i), agent->actor()->bias(i)}}) {
+        EXPECT_TRUE(torch::allclose(r.grad(), p.grad(), 1e-4, 1e-7)) << critics << " layer " << i;
+        const torch::Tensor step = (r - p).detach(), clear = p.grad().abs() > 1e-5;  // away from 0
+        EXPECT_TRUE(torch::equal(step.sign().masked_select(clear), (-p.grad()).sign().masked_select(clear))) << critics << " layer " << i;
+        checked += clear.sum().item<int64_t>();
+      }
     }
+    EXPECT_GT(checked, 100) << critics;
   }
-  EXPECT_GT(checked, 100);
 }
 
 TEST(Ddpg, ActionsStayInsideTheBoxAndValueSamplesHaveShapeKB) {

@@ -443,6 +443,10 @@ TEST(FrozenNormalization, RefreshesUntilItsStepThenKeepsTheDivisors) {
   EXPECT_NE(message("adaptive:norm=value-space:freeze=5").find("never refreshes"), std::string::npos);
   EXPECT_NE(message("adaptive:freeze=0").find("freeze = '0'"), std::string::npos) << message("adaptive:freeze=0");
   EXPECT_THROW(FrozenNormalization(std::make_unique<NoNormalization>(), 5), std::invalid_argument);
+  // A freeze step before the first refresh call (the first learning step) is an error, not
+  // divisors silently left at 1.
+  FrozenNormalization early(std::make_unique<RunningNormalization>(0.9), 5);
+  EXPECT_THROW(early.on_env_step(33, replay, value, 4, g), std::invalid_argument);
   EXPECT_THROW(FrozenNormalization(std::make_unique<RunningNormalization>(0.9), 0), std::invalid_argument);
 }
 
