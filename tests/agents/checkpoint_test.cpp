@@ -148,6 +148,8 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(Case{"vlearning", "CartPole-v1", "adaptive"}, Case{"vlearning", "CartPole-v1", "fixed2", "ensemble:e=2", "ensemble:e=2"},
                       Case{"vlearning", "CartPole-v1", "macura:norm=running", "dropout", "dropout", "learned"},
                       Case{"vlearning", "CartPole-v1", "mbpo:x0=0:x1=100:h0=1:h1=3"},
+                      // A frozen divisor: its count of refreshes passed through is checkpointed too.
+                      Case{"vlearning", "CartPole-v1", "adaptive:freeze=100"},
                       Case{"dynaq", "CartPole-v1", "fixed2"}, Case{"dynaq", "CartPole-v1", "adaptive", "dropout", "ensemble:e=2"},
                       // Learning from step 100, so the checkpoints after 400 and 800 steps hold trained networks.
                       Case{"ddpg:random_steps=100:learning_starts=100", "Pendulum-v1", "fixed2"},
