@@ -55,16 +55,7 @@ for ((n = 10; n < seeds + 10; n += 10)); do
   run fixed1_ns4 "$n" fixed1 --rollout-samples 4
 done
 
-mkdir -p "$out/all"
-for d in base sim_min16 sim_weight fixed1_ns8 fixed1_ns4; do
-  for s in "$out/$d"/*/; do
-    s="$(basename "$s")"
-    [ -n "$(ls "$out/$d/$s" | grep '^seed_' || true)" ] || continue
-    name="$s"
-    [ "$d" = base ] || name="$s@$d"
-    ln -sfn "$(realpath "$out/$d/$s")" "$out/all/$name"
-  done
-done
+link_arms "$out" base base sim_min16 sim_weight fixed1_ns8 fixed1_ns4
 window=$((episodes < 10 ? episodes : 10))
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 195 --window "$window" --detect 5 \
   --write "$out/all" --pairs "none:adaptive,adaptive@sim_min16:adaptive,adaptive@sim_weight:adaptive,\

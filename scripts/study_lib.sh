@@ -43,3 +43,21 @@ matched_horizon() {
   fi
   matched="$(cat "$f")"
 }
+
+# link_arms OUT BASE DIR...: links every arm folder of OUT/DIR that holds runs (seed_*) into
+# OUT/all, as <strategy> for DIR = BASE and <strategy>@<DIR> for the others, for one
+# strategy_differences.py report over all of them.
+link_arms() {
+  local out="$1" base="$2" d s name
+  shift 2
+  mkdir -p "$out/all"
+  for d in "$@"; do
+    for s in "$out/$d"/*/; do
+      s="$(basename "$s")"
+      [ -n "$(ls "$out/$d/$s" | grep '^seed_' || true)" ] || continue
+      name="$s"
+      [ "$d" = "$base" ] || name="$s@$d"
+      ln -sfn "$(realpath "$out/$d/$s")" "$out/all/$name"
+    done
+  done
+}

@@ -46,16 +46,7 @@ run sim_min16 "$seeds" adaptive --sim-update min:n=16
 run sim_weight "$seeds" adaptive --sim-update weight
 run fixed1_ns8 "$seeds" fixed1 --rollout-samples 8
 
-mkdir -p "$out/all"
-for d in base sim_min16 sim_weight fixed1_ns8; do
-  for s in "$out/$d"/*/; do
-    s="$(basename "$s")"
-    [ -n "$(ls "$out/$d/$s" | grep '^seed_' || true)" ] || continue
-    name="$s"
-    [ "$d" = base ] || name="$s@$d"
-    ln -sfn "$(realpath "$out/$d/$s")" "$out/all/$name"
-  done
-done
+link_arms "$out" base base sim_min16 sim_weight fixed1_ns8
 window=$((episodes < 10 ? episodes : 10))
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 --window "$window" --detect 25 \
   --write "$out/all" --pairs "adaptive@sim_min16:adaptive,adaptive@sim_weight:adaptive,adaptive:freeze=5000:adaptive,\
