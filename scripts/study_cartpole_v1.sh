@@ -24,6 +24,8 @@
 # Each invocation appends its wall seconds to <out>/invocations.txt. The binary is built and
 # copied to <out>/.bin on the first invocation and used by every later one (its commit in
 # <out>/.bin/commit): remove <out>/.bin only together with the runs it made.
+# EXTRA_SEEDS 0 skips stage 3 (e.g. `... 10 0` finishes the first block and the rule laboratory,
+# then writes the statistics).
 #   scripts/study_cartpole_v1.sh [out, default runs/study_cartpole_v1] [SEEDS, default 40] [EXTRA_SEEDS, default 20]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -31,12 +33,14 @@ cd "$root"
 out="${1:-runs/study_cartpole_v1}"
 seeds="${2:-40}"
 extra_seeds="${3:-20}"
-for v in "$seeds" "$extra_seeds"; do
-  [[ "$v" =~ ^[1-9][0-9]*$ && $((v % 10)) -eq 0 ]] || {
-    echo "study_cartpole_v1.sh: seed count '$v' is not a positive multiple of 10; expected e.g. 40 (blocks of 10 seeds)" >&2
-    exit 2
-  }
-done
+[[ "$seeds" =~ ^[1-9][0-9]*$ && $((seeds % 10)) -eq 0 ]] || {
+  echo "study_cartpole_v1.sh: SEEDS '$seeds' is not a positive multiple of 10; expected e.g. 40 (blocks of 10 seeds)" >&2
+  exit 2
+}
+[[ "$extra_seeds" =~ ^(0|[1-9][0-9]*)$ && $((extra_seeds % 10)) -eq 0 ]] || {
+  echo "study_cartpole_v1.sh: EXTRA_SEEDS '$extra_seeds' is not 0 or a positive multiple of 10; expected e.g. 20 (blocks of 10 seeds; 0 skips the extras)" >&2
+  exit 2
+}
 source scripts/study_lib.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 pin_binary "$out" paper_cartpole
