@@ -35,6 +35,8 @@ ar_add_main(calibrate_rollout calibrate_rollout.cpp)
 ar_add_main(bench_vlearning bench_vlearning.cpp)
 # The same for any registered agent, with where its learning time goes.
 ar_add_main(bench_agents bench_agents.cpp)
+# How the cost of a V-learning step grows with K, V's width, N, H and E (docs/performance.md).
+ar_add_main(bench_cost_curves bench_cost_curves.cpp)
 
 # Google Benchmark microbenchmarks of the hot pieces (docs/performance.md).
 find_package(benchmark REQUIRED)

@@ -12,11 +12,11 @@
 #include "framework/seeding.h"
 #include "models/mlp.h"
 #include "experiments/agent_flags.h"
+#include "experiments/bench_util.h"
 #include "experiments/cli.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
-#include <sys/resource.h>
 
 #include <chrono>
 #include <cstdio>
@@ -59,18 +59,8 @@ int main(int argc, char** argv) {
     const double flops = static_cast<double>(ar::mlp_flop_counter());
     const ar::DynaPhaseSeconds phases = ar::dyna_phase_seconds();
 
-    int64_t done = 0, horizon_steps = 0;
-    double ret = 0.0, horizon_sum = 0.0;
-    for (const ar::EpisodeMetrics& m : eps) {
-      done += m.length;
-      ret += m.return_;
-      if (std::isfinite(m.mean_horizon)) {
-        horizon_sum += m.mean_horizon * static_cast<double>(m.length);
-        horizon_steps += m.length;
-      }
-    }
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
+    const ar::EpisodeTotals totals = ar::episode_totals(eps);
+    const int64_t done = totals.steps;
     const auto share = [wall](double s) { return wall > 0 ? s / wall : 0.0; };
 
     std::ostringstream js;
@@ -83,9 +73,9 @@ int main(int argc, char** argv) {
        << ", \"share_refresh\": " << share(phases.refresh) << ", \"share_model\": " << share(phases.model)
        << ", \"share_real\": " << share(phases.real) << ", \"share_rollout\": " << share(phases.rollout)
        << ", \"share_simulated\": " << share(phases.simulated) << ", \"share_other\": " << share(wall - phases.total())
-       << ", \"peak_rss_mb\": " << static_cast<double>(usage.ru_maxrss) / 1024.0
-       << ", \"mean_return\": " << ret / static_cast<double>(eps.size())
-       << ", \"mean_horizon\": " << (horizon_steps > 0 ? horizon_sum / static_cast<double>(horizon_steps) : 0.0)
+       << ", \"peak_rss_mb\": " << ar::peak_rss_mb()
+       << ", \"mean_return\": " << totals.mean_return
+       << ", \"mean_horizon\": " << totals.mean_horizon
        << ", \"particles\": " << af.particles << ", \"model_hidden\": " << af.model_hidden << ", \"uncertainty\": \""
        << af.uncertainty_label << "\", \"value_uncertainty\": \"" << af.value_label << "\", \"preset\": \""
        << af.sw.preset << "\"}";

@@ -12,12 +12,12 @@
 #include "framework/runtime.h"
 #include "framework/seeding.h"
 #include "models/mlp.h"
+#include "experiments/bench_util.h"
 #include "experiments/cli.h"
 #include "experiments/vlearning_flags.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
-#include <sys/resource.h>
 
 #include <chrono>
 #include <cstdio>
@@ -71,19 +71,8 @@ int main(int argc, char** argv) {
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double flops = static_cast<double>(ar::mlp_flop_counter());
 
-    int64_t done = 0, horizon_steps = 0;
-    double ret = 0.0, horizon_sum = 0.0;
-    for (const ar::EpisodeMetrics& m : eps) {
-      done += m.length;
-      ret += m.return_;
-      // Episodes before learning starts have no horizon (NaN); average over the others.
-      if (std::isfinite(m.mean_horizon)) {
-        horizon_sum += m.mean_horizon * static_cast<double>(m.length);
-        horizon_steps += m.length;
-      }
-    }
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
+    const ar::EpisodeTotals totals = ar::episode_totals(eps);
+    const int64_t done = totals.steps;
 
     std::ostringstream js;
     js.precision(6);
@@ -94,9 +83,9 @@ int main(int argc, char** argv) {
        << ", \"steps_per_s\": " << static_cast<double>(done) / wall
        << ", \"mflop_per_step\": " << flops / static_cast<double>(done) / 1e6
        << ", \"achieved_gflops\": " << flops / wall / 1e9
-       << ", \"peak_rss_mb\": " << static_cast<double>(usage.ru_maxrss) / 1024.0
-       << ", \"mean_return\": " << ret / static_cast<double>(eps.size())
-       << ", \"mean_horizon\": " << (horizon_steps > 0 ? horizon_sum / static_cast<double>(horizon_steps) : 0.0) << ", \"threads\": " << threads
+       << ", \"peak_rss_mb\": " << ar::peak_rss_mb()
+       << ", \"mean_return\": " << totals.mean_return
+       << ", \"mean_horizon\": " << totals.mean_horizon << ", \"threads\": " << threads
        << ", \"particles\": " << rf.particles << ", \"max_horizon\": " << rf.max_horizon << ", \"batch\": " << c.batch
        << ", \"rollout_samples\": " << c.rollout_samples << ", \"model_hidden\": " << c.model_hidden
        << ", \"value_hidden\": " << c.value_hidden << ", \"dropout\": " << c.dropout << ", \"gamma\": " << c.gamma
