@@ -8,10 +8,13 @@
 //     the simulated batch), and
 //   - the rollout alone (Rollout::run from N replay states, the rule's own K particles),
 // each as the median over --repeats of the mean time of the calls made in --min-time seconds,
-// with the nominal matmul FLOPs of each (ar::mlp_flop_counter) and the achieved GFLOP/s. The
+// with the matmul FLOPs of each, nominal (ar::mlp_flop_counter: K dense passes per MC-dropout
+// expectation) and executed (ar::mlp_executed_flop_counter: what the dropped-unit path really
+// multiplies), and the achieved GFLOP/s of both; the executed rate is the one that compares with
+// the GEMM ceiling. The
 // GEMM ceiling (a 1024^3 float32 torch::mm, one thread) is measured in the same run, before the
 // sweep and after it. Output: one CSV row per point (--out, written atomically), and on stdout a
-// markdown table per dimension with the log-log slopes of time and of nominal FLOPs against the
+// markdown table per dimension with the log-log slopes of time and of FLOPs against the
 // swept value (1 = linear growth). experiments/plot_cost_curves.gp draws the PNG.
 //
 //   bench_cost_curves --out runs/cost_curves.csv
@@ -55,24 +58,26 @@ struct Point {
 };
 
 /// What was measured at one point.
+/// Times in ms per call; FLOPs in MFLOP per call, nominal (ar::mlp_flop_counter) and executed
+/// (ar::mlp_executed_flop_counter); MFLOP per ms is GFLOP/s.
 struct Cost {
-  double learn_ms = 0, learn_mflop = 0, rollout_ms = 0, rollout_mflop = 0, simulated_per_rollout = 0;
-  double learn_gflops() const { return learn_mflop / learn_ms; }  // MFLOP per ms = GFLOP/s
-  double rollout_gflops() const { return rollout_mflop / rollout_ms; }
+  double learn_ms = 0, learn_mflop = 0, learn_exec_mflop = 0;
+  double rollout_ms = 0, rollout_mflop = 0, rollout_exec_mflop = 0, simulated_per_rollout = 0;
 };
 
 /// Timing of a repeated call: median over `repeats` of the mean seconds per call, the calls of a
-/// repeat made until `min_time` seconds have passed (at least 2), and the nominal FLOPs per call.
+/// repeat made until `min_time` seconds have passed (at least 2), and the nominal and executed
+/// FLOPs per call.
 struct Timing {
-  double seconds = 0, flops = 0;
+  double seconds = 0, flops = 0, executed_flops = 0;
 };
 
 Timing time_calls(const std::function<void()>& call, int64_t repeats, double min_time) {
   std::vector<double> per_call;
-  double flops = 0;
+  double flops = 0, executed = 0;
   int64_t calls = 0;
   for (int64_t r = 0; r < repeats; ++r) {
-    const int64_t flop_start = ar::mlp_flop_counter();
+    const int64_t flop_start = ar::mlp_flop_counter(), executed_start = ar::mlp_executed_flop_counter();
     const auto start = std::chrono::steady_clock::now();
     int64_t n = 0;
     double elapsed = 0;
@@ -83,12 +88,13 @@ Timing time_calls(const std::function<void()>& call, int64_t repeats, double min
     } while (n < 2 || elapsed < min_time);
     per_call.push_back(elapsed / static_cast<double>(n));
     flops += static_cast<double>(ar::mlp_flop_counter() - flop_start);
+    executed += static_cast<double>(ar::mlp_executed_flop_counter() - executed_start);
     calls += n;
   }
   std::sort(per_call.begin(), per_call.end());
   const size_t m = per_call.size();
   const double median = m % 2 == 1 ? per_call[m / 2] : 0.5 * (per_call[m / 2 - 1] + per_call[m / 2]);
-  return {median, flops / static_cast<double>(calls)};
+  return {median, flops / static_cast<double>(calls), executed / static_cast<double>(calls)};
 }
 
 /// One core's float32 GEMM rate, GFLOP/s: median of `repeats` timings of a 1024^3 torch::mm.
@@ -119,6 +125,7 @@ Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_tim
   const Timing learn = time_calls([&] { agent.update(); }, repeats, min_time);
   cost.learn_ms = learn.seconds * 1e3;
   cost.learn_mflop = learn.flops / 1e6;
+  cost.learn_exec_mflop = learn.executed_flops / 1e6;
 
   at::Generator g = ar::make_generator(3);
   const ar::TransitionBatch batch = agent.replay().sample(p.batch, g);
@@ -133,6 +140,7 @@ Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_tim
       repeats, min_time);
   cost.rollout_ms = roll.seconds * 1e3;
   cost.rollout_mflop = roll.flops / 1e6;
+  cost.rollout_exec_mflop = roll.executed_flops / 1e6;
   cost.simulated_per_rollout = static_cast<double>(simulated) / static_cast<double>(rollouts);
   return cost;
 }
@@ -223,34 +231,43 @@ int main(int argc, char** argv) {
     std::ostringstream csv;
     csv.precision(6);
     csv << "dimension,value,particles,value_hidden,batch,horizon,ensemble,learn_ms,learn_mflop,learn_gflops,rollout_ms,"
-           "rollout_mflop,rollout_gflops,rollout_of_ceiling,simulated_per_rollout,gemm_gflops\n";
+           "rollout_mflop,rollout_gflops,rollout_exec_gflops_of_ceiling,simulated_per_rollout,gemm_gflops,"
+           "learn_exec_mflop,learn_exec_gflops,rollout_exec_mflop,rollout_exec_gflops\n";
     for (const Row& r : rows) {
       const Cost& c = done.at(r.point);
       const Point& p = r.point;
       csv << r.dimension << ',' << r.value << ',' << p.particles << ',' << p.value_hidden << ',' << p.batch << ','
           << p.horizon << ',' << p.ensemble << ',' << c.learn_ms << ',' << c.learn_mflop << ','
-          << c.learn_gflops() << ',' << c.rollout_ms << ',' << c.rollout_mflop << ','
-          << c.rollout_gflops() << ',' << c.rollout_gflops() / ceiling << ',' << c.simulated_per_rollout << ','
-          << ceiling << '\n';
+          << c.learn_mflop / c.learn_ms << ',' << c.rollout_ms << ',' << c.rollout_mflop << ','
+          << c.rollout_mflop / c.rollout_ms << ',' << c.rollout_exec_mflop / c.rollout_ms / ceiling << ','
+          << c.simulated_per_rollout << ',' << ceiling << ',' << c.learn_exec_mflop << ','
+          << c.learn_exec_mflop / c.learn_ms << ',' << c.rollout_exec_mflop << ',' << c.rollout_exec_mflop / c.rollout_ms
+          << '\n';
     }
     ar::write_file_atomic(out, csv.str());
 
     std::printf("GEMM ceiling (1024^3 torch::mm, one thread): %.1f GFLOP/s before the sweep, %.1f after\n\n",
                 ceiling_before, ceiling_after);
-    std::printf("| dimension | values | slope of learn time | slope of learn FLOPs | slope of rollout time | slope of rollout FLOPs |\n");
-    std::printf("|---|---|---|---|---|---|\n");
+    std::printf("| dimension | values | slope of learn time | of its nominal FLOPs | of its executed FLOPs | slope of rollout "
+                "time | of its executed FLOPs | rollout executed GFLOP/s at the last value (of ceiling) |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
     for (const std::string dim : {"particles", "value_hidden", "batch", "horizon", "ensemble"}) {
-      std::vector<double> x, lt, lf, rt, rf;
+      std::vector<double> x, lt, lf, le, rt, re;
       std::string values;
+      double last_rate = 0;
       for (const Row& r : rows) {
         if (r.dimension != dim) continue;
         const Cost& c = done.at(r.point);
         x.push_back(static_cast<double>(r.value));
-        lt.push_back(c.learn_ms), lf.push_back(c.learn_mflop), rt.push_back(c.rollout_ms), rf.push_back(c.rollout_mflop);
+        lt.push_back(c.learn_ms), lf.push_back(c.learn_mflop), le.push_back(c.learn_exec_mflop);
+        rt.push_back(c.rollout_ms), re.push_back(c.rollout_exec_mflop);
         values += (values.empty() ? "" : ",") + std::to_string(r.value);
+        last_rate = c.rollout_exec_mflop / c.rollout_ms;
       }
-      std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f |\n", dim.c_str(), values.c_str(), log_slope(x, lt),
-                  log_slope(x, lf), log_slope(x, rt), log_slope(x, rf));
+      if (x.empty()) continue;
+      std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f (%.0f%%) |\n", dim.c_str(), values.c_str(),
+                  log_slope(x, lt), log_slope(x, lf), log_slope(x, le), log_slope(x, rt), log_slope(x, re), last_rate,
+                  100.0 * last_rate / ceiling);
     }
     std::printf("\nwritten: %s\n", out.c_str());
   } catch (const std::exception& e) {

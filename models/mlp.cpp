@@ -146,10 +146,17 @@ int64_t& mlp_flop_counter() {
   return flops;
 }
 
-void MlpImpl::count_flops(int64_t rows, bool with_backward) const {
+int64_t& mlp_executed_flop_counter() {
+  thread_local int64_t flops = 0;
+  return flops;
+}
+
+void MlpImpl::count_flops(int64_t rows, bool with_backward, bool executed_too) const {
   int64_t macs = 0;
   for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
-  mlp_flop_counter() += 2 * macs * rows * (with_backward ? 3 : 1);
+  const int64_t flops = 2 * macs * rows * (with_backward ? 3 : 1);
+  mlp_flop_counter() += flops;
+  if (executed_too) mlp_executed_flop_counter() += flops;
 }
 
 torch::Tensor MlpImpl::run_small(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
@@ -450,7 +457,16 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
     for (const torch::Tensor& m : masks.layers) per_particle.push_back(m.unsqueeze(1));
     return run(x.unsqueeze(0).expand({k, b, x.size(1)}), &per_particle);
   }
-  count_flops(k * b, torch::GradMode::is_enabled());
+  const bool backward = torch::GradMode::is_enabled();
+  count_flops(k * b, backward, /*executed_too=*/false);
+  // What this path multiplies: the first and hidden products once per row, the corrections of
+  // `corrected` dropped columns per row (summed over samples), the later layers per sample.
+  const auto count_executed = [&](int64_t corrected) {
+    int64_t macs = b * (weights_[0].size(0) * weights_[0].size(1) + weights_[1].size(0) * weights_[1].size(1)) +
+                   b * corrected * weights_[1].size(0);
+    for (size_t i = 2; i < weights_.size(); ++i) macs += k * b * weights_[i].size(0) * weights_[i].size(1);
+    mlp_executed_flop_counter() += 2 * macs * (backward ? 3 : 1);
+  };
   const double scale = 1.0 / (1.0 - p);
   // First layer, shared by all samples; the 1/(1-p) of every kept unit is folded in here.
   const torch::Tensor& w1 = weights_[1];  // [H, H]
@@ -480,6 +496,7 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
     const torch::Tensor w2 = weights_[2].contiguous(), b2 = biases_[2].contiguous();
     const torch::Tensor m1 = masks.layers[1].contiguous();
     torch::Tensor out = torch::empty({k, b, w2.size(0)});
+    count_executed(static_cast<int64_t>(drop_idx.size()));
     kernels::mc_dropout_head(base.data_ptr<float>(), a0.data_ptr<float>(), b, h_width, w1t.data_ptr<float>(),
                              drop_idx.data(), drop_off.data(), k, w2.data_ptr<float>(), m1.data_ptr<float>(),
                              b2.data_ptr<float>(), w2.size(0), out.data_ptr<float>());
@@ -488,6 +505,7 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
   const torch::Tensor base = torch::addmm(biases_[1], a0, w1.t());  // [B, H]
   const torch::Tensor dropped = m0.eq(0);                                                                  // [K, H]
   const int64_t dmax = dropped.sum(1).max().item<int64_t>();
+  count_executed(k * dmax);  // padded to the largest count
   torch::Tensor h;
   if (dmax == 0) {
     h = activation(base.clone()).unsqueeze(0).expand({k, b, h_width});

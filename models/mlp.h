@@ -119,8 +119,9 @@ class MlpImpl : public torch::nn::Module {
 
  private:
   void check_input(const torch::Tensor& x, const char* who) const;
-  // Adds the nominal matmul FLOPs of `rows` input rows to mlp_flop_counter() (x3 with backward).
-  void count_flops(int64_t rows, bool with_backward) const;
+  // Adds the nominal matmul FLOPs of `rows` input rows to mlp_flop_counter() (x3 with backward)
+  // and, unless `executed_too` is false, the same to mlp_executed_flop_counter().
+  void count_flops(int64_t rows, bool with_backward, bool executed_too = true) const;
   torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
   // run() through kernels::small_mlp_forward (no autograd); undefined for a layout it does not take.
   torch::Tensor run_small(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
@@ -161,6 +162,14 @@ torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& ge
 /// particles) still counts the full work, so the figure measures the algorithm, not the
 /// implementation. Instrumentation only; nothing reads it inside the library.
 int64_t& mlp_flop_counter();
+
+/// The matmul FLOPs the calling thread's Mlp passes actually multiplied, same convention (2 x
+/// multiply-adds, x3 with autograd): equal to mlp_flop_counter() except in
+/// forward_weight_samples' dropped-unit path, which counts its shared first and hidden products
+/// once per row, its per-sample corrections (the dropped units' columns) and its per-sample
+/// output layer. The rate of this count, not the nominal one, is what compares with a GEMM
+/// ceiling. Instrumentation only.
+int64_t& mlp_executed_flop_counter();
 
 /// One-hot encodes discrete actions [...] (int64) into [..., n] float32.
 /// Throws std::invalid_argument when an index is outside [0, n).

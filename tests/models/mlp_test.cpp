@@ -247,6 +247,38 @@ TEST(Mlp, WeightSamplesHandleMasksThatDropNothingOrDifferentCounts) {
                               net->forward_masked(x.unsqueeze(0).expand({3, 6, 4}).contiguous(), masks), 1e-5, 1e-5));
 }
 
+TEST(Mlp, ExecutedFlopsCountTheDroppedUnitPathsWorkAndEqualTheNominalElsewhere) {
+  Mlp net = make_mlp(MlpOptions(4, 2).hidden(64).dropout(0.1));
+  at::Generator g = make_generator(29);
+  const torch::Tensor x = torch::randn({6, 4}, g);
+  DropoutMasks masks = net->sample_masks(3, g);
+  // Layer 0's masks drop 0, 5 and 1 units.
+  masks.layers[0] = torch::full({3, 64}, 1.0 / 0.9);
+  masks.layers[0][1].narrow(0, 10, 5).zero_();
+  masks.layers[0][2][63] = 0.0;
+  const int64_t per_row = 4 * 64 + 64 * 64 + 64 * 2;  // multiply-adds of one dense row
+  const auto counts = [&](const std::function<void()>& pass) {
+    mlp_flop_counter() = 0;
+    mlp_executed_flop_counter() = 0;
+    pass();
+    return std::make_pair(mlp_flop_counter(), mlp_executed_flop_counter());
+  };
+  {
+    torch::NoGradGuard no_grad;
+    // Fused kernel: shared products per row, 0 + 5 + 1 corrected columns, the output per sample.
+    const auto [nominal, executed] = counts([&] { net->forward_weight_samples(x, masks); });
+    EXPECT_EQ(nominal, 2 * per_row * 3 * 6);
+    EXPECT_EQ(executed, 2 * (6 * (4 * 64 + 64 * 64) + 6 * 6 * 64 + 3 * 6 * 64 * 2));
+    const auto [dense_nominal, dense_executed] = counts([&] { net->forward(x); });
+    EXPECT_EQ(dense_nominal, 2 * per_row * 6);
+    EXPECT_EQ(dense_executed, dense_nominal);
+  }
+  // With autograd the torch-op path pads every sample to the largest count (5), x3 for backward.
+  const auto [nominal, executed] = counts([&] { net->forward_weight_samples(x, masks); });
+  EXPECT_EQ(nominal, 3 * 2 * per_row * 3 * 6);
+  EXPECT_EQ(executed, 3 * 2 * (6 * (4 * 64 + 64 * 64) + 6 * 15 * 64 + 3 * 6 * 64 * 2));
+}
+
 TEST(Mlp, WeightSamplesBackpropagateLikeTheDensePass) {
   Mlp a = make_mlp(MlpOptions(4, 1).hidden(128).dropout(0.2), 31), b = make_mlp(MlpOptions(4, 1).hidden(128).dropout(0.2), 31);
   at::Generator g = make_generator(37);

@@ -67,6 +67,45 @@ TEST(McHead, EveryBuildMatchesAPlainReference) {
   }
 }
 
+// Every row must get the same bits as when it is the only row, so that a result does not depend
+// on the batch the row is in (a kernel that blocks rows must keep each row's order of operations).
+void check_rows_alone(decltype(&mc_head_generic) build, const char* name) {
+  const int64_t b = 5, h = 128, k = 3, out = 2;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<float> base(b * h), a0(b * h), w1t(h * h), w_out(out * h), mask(k * h, 1.25f), b_out(out);
+  for (auto* v : {&base, &a0, &w1t, &w_out, &b_out}) {
+    for (float& x : *v) x = u(rng);
+  }
+  std::vector<int32_t> idx;
+  std::vector<int64_t> off(k + 1, 0);
+  for (int64_t s = 0; s < k; ++s) {
+    for (int64_t j = s; j < h; j += 9) idx.push_back(static_cast<int32_t>(j));
+    off[s + 1] = static_cast<int64_t>(idx.size());
+  }
+  std::vector<float> all(k * b * out);
+  build(base.data(), a0.data(), b, h, w1t.data(), idx.data(), off.data(), k, w_out.data(), mask.data(), b_out.data(),
+        out, all.data());
+  for (int64_t r = 0; r < b; ++r) {
+    std::vector<float> one(k * out);
+    build(base.data() + r * h, a0.data() + r * h, 1, h, w1t.data(), idx.data(), off.data(), k, w_out.data(), mask.data(),
+          b_out.data(), out, one.data());
+    for (int64_t s = 0; s < k; ++s) {
+      for (int64_t o = 0; o < out; ++o) {
+        EXPECT_EQ(std::memcmp(&one[s * out + o], &all[(s * b + r) * out + o], sizeof(float)), 0)
+            << name << " row " << r << " sample " << s << " out " << o << ": " << one[s * out + o] << " alone, "
+            << all[(s * b + r) * out + o] << " in the batch";
+      }
+    }
+  }
+}
+
+TEST(McHead, ARowGetsTheSameBitsAloneAsInABatch) {
+  check_rows_alone(mc_head_generic, "generic");
+  if (cpu_has_avx2_fma()) check_rows_alone(mc_head_avx2, "avx2");
+  if (cpu_has_avx512()) check_rows_alone(mc_head_avx512, "avx512");
+}
+
 TEST(FastTanhBuilds, EachIsWithinItsUlpBoundOfTanh) {
   // Without FMA the polynomial rounds more: 6 ulp at worst (near |x| = 5.9), 4 with AVX2+FMA.
   std::vector<float> x;
