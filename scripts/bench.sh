@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # Installs what is missing (including Debian's python3-torch for the PyTorch peer), builds, and
-# measures bench_vlearning against the peer side by side (docs/performance.md), then runs the
-# microbenchmarks. Takes about 8 minutes on the 2-core machine.
+# measures every speed figure of docs/performance.md: bench_vlearning against the peer side by
+# side, Dyna-Q and DDPG (bench_agents), the cost curves (bench_cost_curves and its PNG), peak RSS
+# against replay capacity, and the microbenchmarks. About 20 minutes on the 2-core machine; run
+# it on a quiet machine (nothing else on the cores), or the figures measure the other work too.
 #   scripts/bench.sh [--repeats N] [--steps N]   (passed to experiments/perf_compare.py)
+# Outputs in runs/bench/.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -13,7 +16,34 @@ if [ ! -f "$peer" ]; then
   echo "bench: the peer '$peer' does not exist; set AR_PEER to the path of vlearn_peer.py" >&2
   exit 2
 fi
-mkdir -p runs
-python3 experiments/perf_compare.py --bench build/experiments/bench_vlearning --peer "$peer" \
-  --out runs/perf_compare.json "$@"
-OPENBLAS_NUM_THREADS=1 build/experiments/bench_micro
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+out=runs/bench
+mkdir -p "$out"
+bin=build/experiments
+
+echo "== V-learning against the PyTorch peer"
+python3 experiments/perf_compare.py --bench "$bin/bench_vlearning" --peer "$peer" --out "$out/perf_compare.json" "$@"
+
+echo "== Dyna-Q and DDPG: env steps/s and the shares of the Dyna step's phases (3 runs each)"
+for r in 1 2 3; do
+  "$bin/bench_agents" --agent dynaq --env CartPole-v1 --strategy fixed3 --steps 3000
+  "$bin/bench_agents" --agent ddpg --env Pendulum-v1 --strategy fixed3 --steps 3000
+done | tee "$out/bench_agents.jsonl"
+
+echo "== Cost curves: K, V's width, N, H, E"
+"$bin/bench_cost_curves" --out "$out/cost_curves.csv" | tee "$out/cost_curves.md"
+gnuplot -e "data='$out/cost_curves.csv'; out='$out/cost_curves.png'" experiments/plot_cost_curves.gp
+
+echo "== Peak RSS against replay capacity (bench_vlearning fixed5, 1500 steps)"
+{
+  echo "| capacity | peak RSS MB |"
+  echo "|---|---|"
+  for c in 1000 10000 100000 200000 1000000 4000000; do
+    rss=$("$bin/bench_vlearning" --strategy fixed --horizon 5 --steps 1500 --capacity "$c" | grep -o '"peak_rss_mb": [0-9.]*' | cut -d' ' -f2)
+    echo "| $c | $rss |"
+  done
+} | tee "$out/rss_capacity.md"
+
+echo "== Microbenchmarks"
+"$bin/bench_micro" | tee "$out/bench_micro.txt"
+echo "bench: outputs in $out/"
