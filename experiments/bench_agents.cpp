@@ -15,17 +15,39 @@
 #include "experiments/bench_util.h"
 #include "experiments/cli.h"
 
+#include <ATen/record_function.h>
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
 
 #include <chrono>
 #include <cstdio>
 #include <sstream>
 
+namespace {
+
+// Dispatcher calls per op name (--op-counts); the loop runs on this one thread.
+std::unordered_map<std::string, int64_t>& op_counts() {
+  static std::unordered_map<std::string, int64_t> counts;
+  return counts;
+}
+
+std::unique_ptr<at::ObserverContext> count_op(const at::RecordFunction& fn) {
+  ++op_counts()[fn.name()];
+  return nullptr;
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"Speed of any registered agent with one rollout strategy: prints one JSON line."};
   std::string strategy = "fixed3", log_level = "warn";
-  int64_t steps = 3000, seed = 0;
+  int64_t steps = 3000, seed = 0, top_ops = 0;
   ar::AgentFlags af;
   af.add_agent(app);
   app.add_option("--strategy", strategy, "one strategy label (fixed3, adaptive, mbpo:h1=5, ...; --list-rules)")
@@ -33,6 +55,10 @@ int main(int argc, char** argv) {
   app.add_option("--steps", steps, "environment steps to run")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{1000000000}));
   app.add_option("--seed", seed, "run seed")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
+  app.add_option("--op-counts", top_ops,
+                 "also print to stderr the N torch ops dispatched most often, per env step (nested calls "
+                 "included; the counting slows the run, so its speed figures are not the benchmark's)")
+      ->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{10000}));
   af.add_uncertainty(app);
   af.add_model(app);
   af.add_switches(app);
@@ -49,6 +75,7 @@ int main(int argc, char** argv) {
     const ar::RunRngs rngs(static_cast<uint64_t>(seed));
     std::unique_ptr<ar::Agent> agent = af.make_agent(label, *env, rngs);
 
+    if (top_ops > 0) at::addGlobalCallback(at::RecordFunctionCallback(&count_op).scopes({at::RecordScope::FUNCTION}));
     ar::mlp_flop_counter() = 0;
     ar::dyna_phase_seconds() = ar::DynaPhaseSeconds{};
     const auto start = std::chrono::steady_clock::now();
@@ -80,6 +107,16 @@ int main(int argc, char** argv) {
        << af.uncertainty_label << "\", \"value_uncertainty\": \"" << af.value_label << "\", \"preset\": \""
        << af.sw.preset << "\"}";
     std::printf("%s\n", js.str().c_str());
+    if (top_ops > 0) {
+      std::vector<std::pair<std::string, int64_t>> ops(op_counts().begin(), op_counts().end());
+      std::sort(ops.begin(), ops.end(), [](const auto& a, const auto& b) { return a.second != b.second ? a.second > b.second : a.first < b.first; });
+      int64_t total = 0;
+      for (const auto& [name, n] : ops) total += n;
+      std::fprintf(stderr, "torch ops per env step: %.1f in all\n", static_cast<double>(total) / static_cast<double>(done));
+      for (size_t i = 0; i < ops.size() && static_cast<int64_t>(i) < top_ops; ++i) {
+        std::fprintf(stderr, "%10.2f  %s\n", static_cast<double>(ops[i].second) / static_cast<double>(done), ops[i].first.c_str());
+      }
+    }
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 2;
