@@ -34,6 +34,8 @@ first episode whose across-seed mean return reaches --reach (default 190).
     2000) from random.Random seeded by --seed and the statistic's name, so an interval does not
     depend on which other strategies or pairs were requested. A censored run counts as +inf
     episodes to threshold: the IQM stays finite while no more than a quarter is censored.
+    Compute cost: the median [min, max] over runs of wall milliseconds per env step (each
+    run's wall_seconds over its lengths; "-" when episodes.csv has no such columns).
   * Per pair a:b, on AUC and on last 20%: the Welch difference of means with its 95% interval;
     the probability of improvement P(a > b) (the Mann-Whitney U / (n m), ties counted 1/2) with
     its 95% bootstrap interval (per pair, not corrected); the two-sided Welch p; Holm's
@@ -390,6 +392,24 @@ def load_runs(out, strategy, columns=("return",)):
     return runs
 
 
+def ms_per_env_step(path):
+    """Wall milliseconds per env step of one run (its episodes' wall_seconds over their lengths),
+    or None when its episodes.csv has no wall_seconds or length column (or no steps)."""
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if not {"wall_seconds", "length"} <= set(reader.fieldnames or []):
+            return None
+        wall = steps = 0.0
+        for line, row in enumerate(reader, start=2):
+            try:
+                wall += float(row["wall_seconds"])
+                steps += float(row["length"])
+            except (TypeError, ValueError):
+                die(f"'{path}' line {line}: wall_seconds '{row['wall_seconds']}' or length '{row['length']}'; "
+                    f"expected numbers")
+    return 1000.0 * wall / steps if steps > 0 else None
+
+
 def per_seed_means(out, strategy, lo, hi):
     means = []
     for seed, cols in load_runs(out, strategy):
@@ -540,6 +560,8 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
         if window > episodes:
             die(f"--window {window} is longer than the runs ({episodes} episodes); expected 1..{episodes}")
         metrics[s] = [run_metrics(cols["return"], threshold, window) for _, cols in runs[s]]
+        for (sd, _), m in zip(runs[s], metrics[s]):
+            m["ms_per_step"] = ms_per_env_step(os.path.join(out, s, f"seed_{sd}", "episodes.csv"))
     for s in (s for pair in pairs for s in pair):
         if len(metrics[s]) < 2:
             die(f"'{s}' has {len(metrics[s])} run; expected >= 2 for a variance")
@@ -549,10 +571,12 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
           f"mean return over episodes {ls}..{episodes - 1}; episodes to threshold = first episode whose "
           f"trailing {window}-episode mean return is >= {threshold:g} (runs that never reach it are "
           f"censored: +inf). IQM = interquartile mean over runs; [ ] = 95% stratified percentile-bootstrap "
-          f"interval, {reps} resamples, seed {seed}.", "",
+          f"interval, {reps} resamples, seed {seed}. ms / env step: median over runs [min, max] of "
+          f"each run's wall time per env step, learning included (the load of the machine the runs "
+          f"shared is in it).", "",
           "| strategy | runs | IQM AUC | IQM last 20% | reached threshold | IQM episodes to threshold "
-          "| median episodes to threshold |",
-          "|---|---|---|---|---|---|---|"]
+          "| median episodes to threshold | ms / env step |",
+          "|---|---|---|---|---|---|---|---|"]
     for s in available:
         cells = []
         for k, _ in METRICS:
@@ -561,8 +585,11 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
             cells.append(f"{_fmt(iqm(v))} [{_fmt(lo)}, {_fmt(hi)}]")
         reach = value(s, "reach")
         reached = sum(v != math.inf for v in reach)
+        cost = [m["ms_per_step"] for m in metrics[s] if m["ms_per_step"] is not None]
+        cost_cell = (f"{statistics.median(cost):.2f} [{min(cost):.2f}, {max(cost):.2f}]" if len(cost) == len(reach)
+                     else "-")
         md.append(f"| {s} | {len(reach)} | {cells[0]} | {cells[1]} | {reached}/{len(reach)} | {cells[2]} "
-                  f"| {_fmt(statistics.median(reach))} |")
+                  f"| {_fmt(statistics.median(reach))} | {cost_cell} |")
     tested = [(k, title) for k, title in METRICS if k in TESTED]
     m = len(pairs) * (len(tested) if family == "all" else 1)
     alpha_m = ALPHA / m
@@ -606,12 +633,14 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
     files = {}
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["strategy", "seed", "episodes", "auc", "last20", "episodes_to_threshold", "censored"])
+    w.writerow(["strategy", "seed", "episodes", "auc", "last20", "episodes_to_threshold", "censored",
+                "ms_per_env_step"])
     for s in available:
         for (sd, _), mt in zip(runs[s], metrics[s]):
             censored = mt["reach"] is None
             w.writerow([s, sd, episodes, repr(mt["auc"]), repr(mt["last20"]),
-                        episodes if censored else mt["reach"], int(censored)])
+                        episodes if censored else mt["reach"], int(censored),
+                        "" if mt["ms_per_step"] is None else repr(mt["ms_per_step"])])
     files["per_run_metrics.csv"] = buf.getvalue()
     for k in TESTED:
         allv = [v for s in available for v in value(s, k)]
@@ -908,6 +937,17 @@ def self_test_modes():
         assert [(r["episodes_to_threshold"], r["censored"]) for r in rows if r["strategy"] == "y"] == \
             [(str(min(16 - n, 20)), str(int(16 - n >= 20))) for n in noise], rows
         assert {r["episodes_to_threshold"] for r in rows if r["strategy"] == "x"} == {"2"}
+        assert all(r["ms_per_env_step"] == "" for r in rows), rows  # no wall_seconds column: no cost
+        assert "| 8/8 | 2.0 [2.0, 2.0] | 2.0 | - |" in text, text
+        # Runs with wall_seconds and length: seed s's episodes take (s + 1) ms per step.
+        costed = os.path.join(d, "costed")
+        extra = {"length": lambda sd, e, r: 10, "wall_seconds": lambda sd, e, r: 0.01 * (sd + 1)}
+        _write_runs(costed, "a", [[1, 2, 3]] * 3, extra)
+        _write_runs(costed, "b", [[2, 3, 4]] * 3, extra)
+        text_c, files_c, _ = build_report(costed, [("a", "b")], 3, 1, 100, 0, 1.0)
+        assert "| 2.00 [1.00, 3.00] |" in text_c, text_c
+        got = [float(r["ms_per_env_step"]) for r in csv.DictReader(io.StringIO(files_c["per_run_metrics.csv"]))]
+        assert all(abs(g - e) < 1e-9 for g, e in zip(got, [1, 2, 3, 1, 2, 3])), got
         text2, files2, _ = build_report(out, [("x", "y")], 140, 3, 300, 0, 2.0)
         y = [r for r in csv.DictReader(io.StringIO(files2["per_run_metrics.csv"])) if r["strategy"] == "y"]
         assert all(r["censored"] == "1" and r["episodes_to_threshold"] == "20" for r in y), y
