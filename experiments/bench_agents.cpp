@@ -20,14 +20,13 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <sstream>
 #include <string>
 #include <unordered_map>
 #include <utility>
 #include <vector>
-
-#include <chrono>
-#include <cstdio>
-#include <sstream>
 
 namespace {
 
@@ -56,8 +55,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(int64_t{1}, int64_t{1000000000}));
   app.add_option("--seed", seed, "run seed")->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{1} << 53));
   app.add_option("--op-counts", top_ops,
-                 "also print to stderr the N torch ops dispatched most often, per env step (nested calls "
-                 "included; the counting slows the run, so its speed figures are not the benchmark's)")
+                 "also print to stderr the N torch ops dispatched most often, per env step of the whole run "
+                 "(the steps before learning starts included; nested calls included; the counting slows "
+                 "the run, so its speed figures are not the benchmark's)")
       ->capture_default_str()->check(CLI::Range(int64_t{0}, int64_t{10000}));
   af.add_uncertainty(app);
   af.add_model(app);

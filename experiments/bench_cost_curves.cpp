@@ -9,13 +9,12 @@
 //   - the rollout alone (Rollout::run from N replay states, the rule's own K particles),
 // each as the median over --repeats of the mean time of the calls made in --min-time seconds,
 // with the matmul FLOPs of each, nominal (ar::mlp_flop_counter: K dense passes per MC-dropout
-// expectation) and executed (ar::mlp_executed_flop_counter: what the dropped-unit path really
-// multiplies), and the achieved GFLOP/s of both; the executed rate is the one that compares with
-// the GEMM ceiling. The
-// GEMM ceiling (a 1024^3 float32 torch::mm, one thread) is measured in the same run, before the
-// sweep and after it. Output: one CSV row per point (--out, written atomically), and on stdout a
-// markdown table per dimension with the log-log slopes of time and of FLOPs against the
-// swept value (1 = linear growth). experiments/plot_cost_curves.gp draws the PNG.
+// expectation) and executed (ar::mlp_executed_flop_counter: what the code really multiplies),
+// and the achieved GFLOP/s of both; the executed rate is the one that compares with the GEMM
+// ceiling (a 1024^3 float32 torch::mm, one thread), measured in the same run before the sweep
+// and after it. Output: one CSV row per point (--out, written atomically), and on stdout a
+// markdown table per dimension with the log-log slopes of time and of FLOPs against the swept
+// value (1 = linear growth). experiments/plot_cost_curves.gp draws the PNG.
 //
 //   bench_cost_curves --out runs/cost_curves.csv
 //   bench_cost_curves --particles 5 --widths 64 --batches 32 --horizons 1 --ensembles 1
@@ -44,6 +43,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <vector>
 
 namespace {
@@ -107,14 +107,20 @@ double gemm_ceiling(int64_t repeats, double min_time) {
   return 2.0 * n * n * n / t.seconds / 1e9;
 }
 
-Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_time) {
-  std::unique_ptr<ar::Env> env = ar::make_env("CartPole-v1");
+/// The agent configuration of a point (validated).
+ar::VLearningConfig config_of(const Point& p) {
   ar::VLearningConfig c;
   c.value_hidden = p.value_hidden;
   c.batch = p.batch;
   c.uncertainty = p.ensemble == 1 ? "dropout" : "ensemble:e=" + std::to_string(p.ensemble);
   c.rollout = ar::RolloutOptions().strategy("fixed" + std::to_string(p.horizon)).particles(p.particles);
   c.validate();
+  return c;
+}
+
+Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_time) {
+  std::unique_ptr<ar::Env> env = ar::make_env("CartPole-v1");
+  const ar::VLearningConfig c = config_of(p);
   const ar::RunRngs rngs(0);
   ar::VLearningAgent agent(c, env->observation_space(), env->action_space(), ar::termination_fn("CartPole-v1"), rngs);
   // Learning starts at max(learning_starts, N) transitions: warm up past it.
@@ -159,16 +165,6 @@ double log_slope(const std::vector<double>& x, const std::vector<double>& y) {
   return sxx > 0 ? sxy / sxx : std::nan("");
 }
 
-void check_values(const std::string& flag, const std::vector<int64_t>& values, int64_t lo, int64_t hi) {
-  if (values.empty()) throw std::invalid_argument(flag + " is empty; expected at least one value");
-  for (const int64_t v : values) {
-    if (v < lo || v > hi) {
-      throw std::invalid_argument(flag + " value " + std::to_string(v) + " is invalid; expected " + std::to_string(lo) +
-                                  " to " + std::to_string(hi));
-    }
-  }
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -178,11 +174,16 @@ int main(int argc, char** argv) {
   int64_t repeats = 5, warm_steps = 300;
   double min_time = 0.3;
   std::string out, log_level = "warn";
-  app.add_option("--particles", particles, "K values (base 10)")->delimiter(',')->capture_default_str();
-  app.add_option("--widths", widths, "V hidden widths (base 256)")->delimiter(',')->capture_default_str();
-  app.add_option("--batches", batches, "N start states = real minibatch (base 32)")->delimiter(',')->capture_default_str();
-  app.add_option("--horizons", horizons, "fixed horizons H (base 5)")->delimiter(',')->capture_default_str();
-  app.add_option("--ensembles", ensembles, "f's ensemble sizes E; 1 = MC dropout (base 1)")->delimiter(',')->capture_default_str();
+  app.add_option("--particles", particles, "K values (base 10)")->delimiter(',')->capture_default_str()
+      ->check(CLI::Range(int64_t{2}, int64_t{1000}));
+  app.add_option("--widths", widths, "V hidden widths (base 256)")->delimiter(',')->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{8192}));
+  app.add_option("--batches", batches, "N start states = real minibatch (base 32)")->delimiter(',')->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{100000}));
+  app.add_option("--horizons", horizons, "fixed horizons H (base 5)")->delimiter(',')->capture_default_str()
+      ->check(CLI::Range(int64_t{1}, int64_t{1000}));
+  app.add_option("--ensembles", ensembles, "f's ensemble sizes E; 1 = MC dropout (base 1)")->delimiter(',')
+      ->capture_default_str()->check(CLI::Range(int64_t{1}, int64_t{64}));
   app.add_option("--repeats", repeats, "timed repeats per point (median)")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{1000}));
   app.add_option("--min-time", min_time, "seconds of calls per repeat (at least 2 calls)")->capture_default_str()
@@ -196,17 +197,11 @@ int main(int argc, char** argv) {
   try {
     ar::configure_logging(log_level);
     ar::configure_threads(1);
-    check_values("--particles", particles, 1, 1000);
-    check_values("--widths", widths, 1, 8192);
-    check_values("--batches", batches, 1, 100000);
-    check_values("--horizons", horizons, 1, 1000);
-    check_values("--ensembles", ensembles, 1, 64);
     const std::filesystem::path parent = std::filesystem::absolute(out).parent_path();
     if (!std::filesystem::is_directory(parent)) {
       throw std::invalid_argument("--out '" + out + "': the folder " + parent.string() + " does not exist");
     }
 
-    const double ceiling_before = gemm_ceiling(repeats, min_time);
     struct Row {
       std::string dimension;
       int64_t value;
@@ -219,6 +214,9 @@ int main(int argc, char** argv) {
     for (const int64_t v : horizons) rows.push_back({"horizon", v, [&] { Point p; p.horizon = v; return p; }()});
     for (const int64_t v : ensembles) rows.push_back({"ensemble", v, [&] { Point p; p.ensemble = v; return p; }()});
 
+    // Every point's configuration is checked before anything is timed.
+    for (const Row& r : rows) (void)config_of(r.point);
+    const double ceiling_before = gemm_ceiling(repeats, min_time);
     std::map<Point, Cost> done;  // the base point recurs in every sweep: measured once
     for (const Row& r : rows) {
       if (done.count(r.point)) continue;
@@ -251,7 +249,7 @@ int main(int argc, char** argv) {
     std::printf("| dimension | values | slope of learn time | of its nominal FLOPs | of its executed FLOPs | slope of rollout "
                 "time | of its executed FLOPs | rollout executed GFLOP/s at the last value (of ceiling) |\n");
     std::printf("|---|---|---|---|---|---|---|---|\n");
-    for (const std::string dim : {"particles", "value_hidden", "batch", "horizon", "ensemble"}) {
+    for (const char* dim : {"particles", "value_hidden", "batch", "horizon", "ensemble"}) {
       std::vector<double> x, lt, lf, le, rt, re;
       std::string values;
       double last_rate = 0;
@@ -265,7 +263,7 @@ int main(int argc, char** argv) {
         last_rate = c.rollout_exec_mflop / c.rollout_ms;
       }
       if (x.empty()) continue;
-      std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f (%.0f%%) |\n", dim.c_str(), values.c_str(),
+      std::printf("| %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.1f (%.0f%%) |\n", dim, values.c_str(),
                   log_slope(x, lt), log_slope(x, lf), log_slope(x, le), log_slope(x, rt), log_slope(x, re), last_rate,
                   100.0 * last_rate / ceiling);
     }

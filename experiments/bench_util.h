@@ -1,6 +1,6 @@
 #pragma once
-// Pieces shared by the speed mains (bench_vlearning, bench_agents, bench_cost_curves): the totals
-// of a run's episodes and the process's peak RSS.
+// Pieces shared by the speed mains (bench_vlearning, bench_agents): the totals of a run's
+// episodes and the process's peak RSS.
 #include "framework/loop.h"
 
 #include <sys/resource.h>
@@ -38,7 +38,7 @@ inline EpisodeTotals episode_totals(const std::vector<EpisodeMetrics>& episodes)
   return t;
 }
 
-/// This process's peak resident set size so far, in MB (getrusage's ru_maxrss / 1024).
+/// This process's peak resident set size so far, in MiB (getrusage's ru_maxrss, KiB, / 1024).
 inline double peak_rss_mb() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);

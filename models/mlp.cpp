@@ -207,7 +207,19 @@ torch::Tensor MlpImpl::run_small(const torch::Tensor& x, const std::vector<torch
 }
 
 torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
-  count_flops(x.size(-1) > 0 ? x.numel() / x.size(-1) : 0, torch::GradMode::is_enabled());
+  const int64_t rows = x.size(-1) > 0 ? x.numel() / x.size(-1) : 0;
+  const bool backward = torch::GradMode::is_enabled();
+  // K particles that share one input (an expanded [B, in] view) compute the first layer once,
+  // on both paths below (run_small when that input is contiguous).
+  const bool shared_first = masks != nullptr && x.dim() == 3 && x.size(0) > 1 && x.stride(0) == 0 &&
+                            (backward || options_.hidden() >= kSparseDropoutMinWidth || x[0].is_contiguous());
+  count_flops(rows, backward, /*executed_too=*/!shared_first);
+  if (shared_first) {
+    int64_t macs = 0;
+    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
+    const int64_t saved = (x.size(0) - 1) * x.size(1) * weights_[0].size(0) * weights_[0].size(1);
+    mlp_executed_flop_counter() += 2 * (macs * rows - saved) * (backward ? 3 : 1);
+  }
   // Narrow nets without autograd: one torch-free call instead of ~3 torch ops per layer.
   if (!torch::GradMode::is_enabled() && options_.hidden() < kSparseDropoutMinWidth) {
     torch::Tensor y = run_small(x, masks);
@@ -457,16 +469,7 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
     for (const torch::Tensor& m : masks.layers) per_particle.push_back(m.unsqueeze(1));
     return run(x.unsqueeze(0).expand({k, b, x.size(1)}), &per_particle);
   }
-  const bool backward = torch::GradMode::is_enabled();
-  count_flops(k * b, backward, /*executed_too=*/false);
-  // What this path multiplies: the first and hidden products once per row, the corrections of
-  // `corrected` dropped columns per row (summed over samples), the later layers per sample.
-  const auto count_executed = [&](int64_t corrected) {
-    int64_t macs = b * (weights_[0].size(0) * weights_[0].size(1) + weights_[1].size(0) * weights_[1].size(1)) +
-                   b * corrected * weights_[1].size(0);
-    for (size_t i = 2; i < weights_.size(); ++i) macs += k * b * weights_[i].size(0) * weights_[i].size(1);
-    mlp_executed_flop_counter() += 2 * macs * (backward ? 3 : 1);
-  };
+  count_flops(k * b, torch::GradMode::is_enabled(), /*executed_too=*/false);
   const double scale = 1.0 / (1.0 - p);
   // First layer, shared by all samples; the 1/(1-p) of every kept unit is folded in here.
   const torch::Tensor& w1 = weights_[1];  // [H, H]
@@ -474,6 +477,15 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
   for (size_t i = 0; i < weights_.size() && !autograd; ++i) {
     autograd = torch::GradMode::is_enabled() && (weights_[i].requires_grad() || biases_[i].requires_grad());
   }
+  // What this path multiplies: the first and hidden products once per row, the corrections of
+  // `corrected` dropped columns per row (summed over samples), the later layers per sample; x3
+  // only when a graph is recorded.
+  const auto count_executed = [&](int64_t corrected) {
+    int64_t macs = b * (weights_[0].size(0) * weights_[0].size(1) + weights_[1].size(0) * weights_[1].size(1)) +
+                   b * corrected * weights_[1].size(0);
+    for (size_t i = 2; i < weights_.size(); ++i) macs += k * b * weights_[i].size(0) * weights_[i].size(1);
+    mlp_executed_flop_counter() += 2 * macs * (autograd ? 3 : 1);
+  };
   torch::Tensor a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));  // [B, H]
   // In place only without autograd: tanh's backward needs its output unchanged.
   a0 = autograd ? a0 * scale : a0.mul_(scale);

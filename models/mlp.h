@@ -164,11 +164,12 @@ torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& ge
 int64_t& mlp_flop_counter();
 
 /// The matmul FLOPs the calling thread's Mlp passes actually multiplied, same convention (2 x
-/// multiply-adds, x3 with autograd): equal to mlp_flop_counter() except in
-/// forward_weight_samples' dropped-unit path, which counts its shared first and hidden products
+/// multiply-adds, x3 when a graph is recorded). It differs from mlp_flop_counter() in two
+/// places: forward_weight_samples' dropped-unit path counts its shared first and hidden products
 /// once per row, its per-sample corrections (the dropped units' columns) and its per-sample
-/// output layer. The rate of this count, not the nominal one, is what compares with a GEMM
-/// ceiling. Instrumentation only.
+/// later layers; and K particles that share one input (an expanded [K, B, in] view with masks)
+/// count their first layer once. The rate of this count, not the nominal one, is what compares
+/// with a GEMM ceiling. Instrumentation only.
 int64_t& mlp_executed_flop_counter();
 
 /// One-hot encodes discrete actions [...] (int64) into [..., n] float32.

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Installs what is missing (including Debian's python3-torch for the PyTorch peer), builds, and
-# measures every speed figure of docs/performance.md: bench_vlearning against the peer side by
-# side, Dyna-Q and DDPG (bench_agents), the cost curves (bench_cost_curves and its PNG), peak RSS
-# against replay capacity, and the microbenchmarks. About 20 minutes on the 2-core machine; run
+# measures the headline speed figures of docs/performance.md: bench_vlearning against the peer
+# side by side, Dyna-Q and DDPG (bench_agents), the cost curves (bench_cost_curves and its PNG),
+# peak RSS against replay capacity, and the microbenchmarks. (The comparisons of two builds,
+# experiments/agent_speed.py and rule_costs.py, the op counts and the perf profiles have their
+# commands in docs/performance.md.) About 20 minutes on the 2-core machine; run
 # it on a quiet machine (nothing else on the cores), or the figures measure the other work too.
 #   scripts/bench.sh [--repeats N] [--steps N]   (passed to experiments/perf_compare.py)
 # Outputs in runs/bench/.
@@ -36,10 +38,11 @@ gnuplot -e "data='$out/cost_curves.csv'; out='$out/cost_curves.png'" experiments
 
 echo "== Peak RSS against replay capacity (bench_vlearning fixed5, 1500 steps)"
 {
-  echo "| capacity | peak RSS MB |"
+  echo "| capacity | peak RSS MiB |"
   echo "|---|---|"
   for c in 1000 10000 100000 200000 1000000 4000000; do
-    rss=$("$bin/bench_vlearning" --strategy fixed --horizon 5 --steps 1500 --capacity "$c" | grep -o '"peak_rss_mb": [0-9.]*' | cut -d' ' -f2)
+    rss=$("$bin/bench_vlearning" --strategy fixed --horizon 5 --steps 1500 --capacity "$c" | grep -o '"peak_rss_mb": [0-9.]*' | cut -d' ' -f2) ||
+      { echo "bench: bench_vlearning --capacity $c failed" >&2; exit 1; }
     echo "| $c | $rss |"
   done
 } | tee "$out/rss_capacity.md"

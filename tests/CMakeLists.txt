@@ -124,12 +124,16 @@ if(AR_BUILD_EXPERIMENTS)
            --env Pendulum-v1 --strategy fixed2 --steps 60)
   set_tests_properties(bench_agents.smoke PROPERTIES
     PASS_REGULAR_EXPRESSION "\"agent\": \"ddpg.*\"strategy\": \"fixed2\".*\"steps\": 60,.*\"steps_per_s\": [0-9].*\"share_rollout\": 0[.][0-9].*\"share_other\": 0[.][0-9]")
+  add_test(NAME bench_agents.op_counts COMMAND $<TARGET_FILE:bench_agents> --agent dynaq --env CartPole-v1
+           --strategy fixed2 --steps 60 --op-counts 3)
+  set_tests_properties(bench_agents.op_counts PROPERTIES
+    PASS_REGULAR_EXPRESSION "torch ops per env step: [0-9.]+ in all\n +[0-9.]+  aten::[a-z_]+\n +[0-9.]+  aten::[a-z_]+\n +[0-9.]+  aten::")
   add_test(NAME bench_agents.rejects_bad_strategy COMMAND $<TARGET_FILE:bench_agents> --strategy fixed7x --steps 5)
   set_tests_properties(bench_agents.rejects_bad_strategy PROPERTIES WILL_FAIL TRUE)
   add_test(NAME bench_cost_curves.smoke COMMAND $<TARGET_FILE:bench_cost_curves> --particles 5 --widths 64 --batches 32
            --horizons 1,2 --ensembles 1,2 --repeats 1 --min-time 0 --warm-steps 40 --out ${CMAKE_CURRENT_BINARY_DIR}/cost_curves_smoke.csv)
   set_tests_properties(bench_cost_curves.smoke PROPERTIES
-    PASS_REGULAR_EXPRESSION "GEMM ceiling[^\n]*: [0-9.]+ GFLOP/s.*[|] horizon [|] 1,2 [|] [0-9.]+ [|].*[|] ensemble [|] 1,2 [|] -?[0-9.]+ [|].*written: ")
+    PASS_REGULAR_EXPRESSION "GEMM ceiling[^\n]*: [0-9.]+ GFLOP/s.*[|] horizon [|] 1,2 [|] -?[0-9.]+ [|].*[|] ensemble [|] 1,2 [|] -?[0-9.]+ [|].*written: ")
   add_test(NAME bench_cost_curves.rejects_bad_horizon COMMAND $<TARGET_FILE:bench_cost_curves> --horizons 0 --out cost_curves_bad.csv)
   set_tests_properties(bench_cost_curves.rejects_bad_horizon PROPERTIES WILL_FAIL TRUE)
   add_test(NAME bench_micro.smoke COMMAND $<TARGET_FILE:bench_micro> --benchmark_min_time=0)

@@ -277,6 +277,34 @@ TEST(Mlp, ExecutedFlopsCountTheDroppedUnitPathsWorkAndEqualTheNominalElsewhere) 
   const auto [nominal, executed] = counts([&] { net->forward_weight_samples(x, masks); });
   EXPECT_EQ(nominal, 3 * 2 * per_row * 3 * 6);
   EXPECT_EQ(executed, 3 * 2 * (6 * (4 * 64 + 64 * 64) + 6 * 15 * 64 + 3 * 6 * 64 * 2));
+
+  // Three hidden layers always take the torch-op path: padded corrections, then the later
+  // layers (64 x 64 and the output) per sample.
+  Mlp deep = make_mlp(MlpOptions(4, 2).hidden(64).hidden_layers(3).dropout(0.1));
+  DropoutMasks deep_masks = deep->sample_masks(3, g);
+  deep_masks.layers[0] = masks.layers[0];
+  const int64_t deep_executed = 2 * (6 * (4 * 64 + 64 * 64) + 6 * 15 * 64 + 3 * 6 * (64 * 64 + 64 * 2));
+  {
+    torch::NoGradGuard no_grad;
+    EXPECT_EQ(counts([&] { deep->forward_weight_samples(x, deep_masks); }).second, deep_executed);
+  }
+  EXPECT_EQ(counts([&] { deep->forward_weight_samples(x, deep_masks); }).second, 3 * deep_executed);
+
+  // K particles sharing one input (an expanded view) compute the first layer once, on the
+  // torch path (64 wide) and on the small kernel's (8 wide).
+  torch::NoGradGuard no_grad;
+  const torch::Tensor shared = x.unsqueeze(0).expand({3, 6, 4});
+  const auto [sn, se] = counts([&] { net->forward_masked(shared, net->sample_masks(3, g)); });
+  EXPECT_EQ(sn, 2 * per_row * 3 * 6);
+  EXPECT_EQ(se, sn - 2 * 2 * 6 * 4 * 64);
+  Mlp narrow = make_mlp(MlpOptions(4, 2).hidden(8).dropout(0.1));
+  const int64_t narrow_row = 4 * 8 + 8 * 8 + 8 * 2;
+  const auto [nn, ne] = counts([&] { narrow->forward_masked(shared, narrow->sample_masks(3, g)); });
+  EXPECT_EQ(nn, 2 * narrow_row * 3 * 6);
+  EXPECT_EQ(ne, nn - 2 * 2 * 6 * 4 * 8);
+  // A copy instead of a view is K separate inputs: nothing shared.
+  const auto [cn, ce] = counts([&] { net->forward_masked(shared.contiguous(), net->sample_masks(3, g)); });
+  EXPECT_EQ(ce, cn);
 }
 
 TEST(Mlp, WeightSamplesBackpropagateLikeTheDensePass) {

@@ -69,8 +69,8 @@ TEST(McHead, EveryBuildMatchesAPlainReference) {
 
 // Every row must get the same bits as when it is the only row, so that a result does not depend
 // on the batch the row is in (a kernel that blocks rows must keep each row's order of operations).
-void check_rows_alone(decltype(&mc_head_generic) build, const char* name) {
-  const int64_t b = 5, h = 128, k = 3, out = 2;
+void check_rows_alone(decltype(&mc_head_generic) build, const char* name, int64_t h) {
+  const int64_t b = 5, k = 3, out = 2;
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   std::vector<float> base(b * h), a0(b * h), w1t(h * h), w_out(out * h), mask(k * h, 1.25f), b_out(out);
@@ -93,7 +93,7 @@ void check_rows_alone(decltype(&mc_head_generic) build, const char* name) {
     for (int64_t s = 0; s < k; ++s) {
       for (int64_t o = 0; o < out; ++o) {
         EXPECT_EQ(std::memcmp(&one[s * out + o], &all[(s * b + r) * out + o], sizeof(float)), 0)
-            << name << " row " << r << " sample " << s << " out " << o << ": " << one[s * out + o] << " alone, "
+            << name << " h " << h << " row " << r << " sample " << s << " out " << o << ": " << one[s * out + o] << " alone, "
             << all[(s * b + r) * out + o] << " in the batch";
       }
     }
@@ -101,9 +101,12 @@ void check_rows_alone(decltype(&mc_head_generic) build, const char* name) {
 }
 
 TEST(McHead, ARowGetsTheSameBitsAloneAsInABatch) {
-  check_rows_alone(mc_head_generic, "generic");
-  if (cpu_has_avx2_fma()) check_rows_alone(mc_head_avx2, "avx2");
-  if (cpu_has_avx512()) check_rows_alone(mc_head_avx512, "avx512");
+  // 128: the blocked path (a multiple of its 64-unit blocks); 100: the unblocked one.
+  for (const int64_t h : {128, 100}) {
+    check_rows_alone(mc_head_generic, "generic", h);
+    if (cpu_has_avx2_fma()) check_rows_alone(mc_head_avx2, "avx2", h);
+    if (cpu_has_avx512()) check_rows_alone(mc_head_avx512, "avx512", h);
+  }
 }
 
 TEST(FastTanhBuilds, EachIsWithinItsUlpBoundOfTanh) {
