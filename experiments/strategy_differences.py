@@ -96,6 +96,25 @@ TESTED = ("auc", "last20")
 # The colours of experiments/plot_paper_cartpole.gp, so a strategy looks the same in every figure.
 COLORS = {"none": "#000000", "fixed1": "#1f77b4", "fixed2": "#17becf", "fixed3": "#2ca02c", "fixed5": "#ff7f0e",
           "fixed10": "#8c564b", "adaptive": "#d62728", "adaptive-unnorm": "#9467bd"}
+# Arms without a colour of their own (other rules, labels with options) take these in order, drawn
+# dashed, so that they never share a colour with the arms above or with each other (up to 10).
+EXTRA_COLORS = ("#e377c2", "#7f7f7f", "#bcbd22", "#00008b", "#008080", "#ff1493", "#8b0000", "#4b0082",
+                "#daa520", "#6b8e23")
+
+
+def line_styles(strategies):
+    """{strategy: gnuplot line style}: COLORS' solid colours, else EXTRA_COLORS dashed, in order
+    (gnuplot's own colours beyond those)."""
+    styles, extra = {}, 0
+    for s in strategies:
+        if s in COLORS:
+            styles[s] = f"lc rgb '{COLORS[s]}'"
+        elif extra < len(EXTRA_COLORS):
+            styles[s] = f"lc rgb '{EXTRA_COLORS[extra]}' dt 2"
+            extra += 1
+        else:
+            styles[s] = "dt 3"
+    return styles
 
 
 class BadInput(Exception):
@@ -680,6 +699,7 @@ def plot_profiles(folder, strategies):
               'set datafile separator ","', "set grid", "set key bottom left", "set yrange [0:1.05]",
               'set ylabel "fraction of runs with score > {/Symbol t}"', 'set xlabel "{/Symbol t} (mean return)"',
               "set multiplot layout 1,2"]
+    styles = line_styles(strategies)
     for k, title in (("auc", "all episodes"), ("last20", f"last {LAST_FRACTION:.0%} of episodes")):
         data = os.path.join(folder, f"performance_profile_{k}.csv")
         with open(data, newline="") as fh:
@@ -687,8 +707,7 @@ def plot_profiles(folder, strategies):
         # A step at the largest tau (many runs at a return ceiling) would sit on the frame.
         script += [f"set offsets 0, {0.03 * (taus[-1] - taus[0]) or 1.0:g}, 0, 0",
                    f'set title "Performance profile: mean return, {title}"',
-                   "plot " + ", ".join(f"{_gp_quote(data)} using 1:{i + 2} with steps lw 2"
-                                       + (f" lc rgb '{COLORS[s]}'" if s in COLORS else "")
+                   "plot " + ", ".join(f"{_gp_quote(data)} using 1:{i + 2} with steps lw 2 {styles[s]}"
                                        + f" title columnheader({i + 2})" for i, s in enumerate(strategies))]
     script = "\n".join(script + ["unset multiplot", "set output", ""])
     res = subprocess.run(["gnuplot"], input=script, text=True, capture_output=True)
@@ -900,6 +919,12 @@ def self_test_statistics():
 
 
 def self_test_modes():
+    # Own colours solid; the others distinct, dashed, none of them an own colour.
+    st = line_styles(["none", "mbpo", "adaptive", "macura", "m2ac"])
+    assert st["none"] == "lc rgb '#000000'" and st["adaptive"] == "lc rgb '#d62728'", st
+    extra = [st[s] for s in ("mbpo", "macura", "m2ac")]
+    assert len(set(extra)) == 3 and all(e.endswith(" dt 2") for e in extra), st
+    assert not any(c in e for c in COLORS.values() for e in extra), st
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "cmp")
         # Strategy x is better than y in every run; z is y shifted by less than its noise.
