@@ -6,7 +6,8 @@
 // those of a run in progress), then times
 //   - the learning step (VLearningAgent::update: f and r, V on the real batch, the rollout, V on
 //     the simulated batch), and
-//   - the rollout alone (Rollout::run from N replay states, the rule's own K particles),
+//   - the rollout alone (Rollout::run from N replay states, the rule's own K particles; with the
+//     steps it ran, its longest row's horizon),
 // each as the median over --repeats of the mean time of the calls made in --min-time seconds,
 // with the matmul FLOPs of each, nominal (ar::mlp_flop_counter: K dense passes per MC-dropout
 // expectation) and executed (ar::mlp_executed_flop_counter: what the code really multiplies),
@@ -17,6 +18,7 @@
 // value (1 = linear growth). experiments/plot_cost_curves.gp draws the PNG.
 //
 //   bench_cost_curves --out runs/cost_curves.csv
+//   bench_cost_curves --rule random-stop:mean=1.31 --horizons 20 --out F.csv   # another rule, cap 20
 //   bench_cost_curves --particles 5 --widths 64 --batches 32 --horizons 1 --ensembles 1
 //       --repeats 1 --min-time 0 --warm-steps 40 --out /tmp/c.csv      # smoke (one line)
 #include "agents/vlearning.h"
@@ -48,6 +50,13 @@
 
 namespace {
 
+/// The rule every point uses: "fixed" (the point's H), or any strategy label, whose cap is
+/// then the point's H (--rule).
+std::string& rule_label() {
+  static std::string label = "fixed";
+  return label;
+}
+
 /// One point of the sweep.
 struct Point {
   int64_t particles = 10, value_hidden = 256, batch = 32, horizon = 5, ensemble = 1;
@@ -63,6 +72,7 @@ struct Point {
 struct Cost {
   double learn_ms = 0, learn_mflop = 0, learn_exec_mflop = 0;
   double rollout_ms = 0, rollout_mflop = 0, rollout_exec_mflop = 0, simulated_per_rollout = 0;
+  double steps_per_rollout = 0;  ///< rollout steps run (the longest row's horizon), mean over rollouts
 };
 
 /// Timing of a repeated call: median over `repeats` of the mean seconds per call, the calls of a
@@ -113,7 +123,9 @@ ar::VLearningConfig config_of(const Point& p) {
   c.value_hidden = p.value_hidden;
   c.batch = p.batch;
   c.uncertainty = p.ensemble == 1 ? "dropout" : "ensemble:e=" + std::to_string(p.ensemble);
-  c.rollout = ar::RolloutOptions().strategy("fixed" + std::to_string(p.horizon)).particles(p.particles);
+  c.rollout = rule_label() == "fixed"
+                  ? ar::RolloutOptions().strategy("fixed" + std::to_string(p.horizon)).particles(p.particles)
+                  : ar::rollout_options_from_label(rule_label()).particles(p.particles).max_horizon(p.horizon);
   c.validate();
   return c;
 }
@@ -136,11 +148,12 @@ Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_tim
   at::Generator g = ar::make_generator(3);
   const ar::TransitionBatch batch = agent.replay().sample(p.batch, g);
   const torch::Tensor active = batch.terminated.logical_not();
-  int64_t simulated = 0, rollouts = 0;
+  int64_t simulated = 0, rollouts = 0, steps = 0;
   const Timing roll = time_calls(
       [&] {
         const ar::RolloutResult r = agent.rollout().run(batch.next_states, active, agent.rollout_models(), g);
         simulated += r.size();
+        steps += r.model_error.defined() ? r.model_error.size(0) : 0;
         ++rollouts;
       },
       repeats, min_time);
@@ -148,6 +161,7 @@ Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_tim
   cost.rollout_mflop = roll.flops / 1e6;
   cost.rollout_exec_mflop = roll.executed_flops / 1e6;
   cost.simulated_per_rollout = static_cast<double>(simulated) / static_cast<double>(rollouts);
+  cost.steps_per_rollout = static_cast<double>(steps) / static_cast<double>(rollouts);
   return cost;
 }
 
@@ -190,6 +204,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 600.0));
   app.add_option("--warm-steps", warm_steps, "env steps before timing (at least N + 8)")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{1000000}));
+  app.add_option("--rule", rule_label(),
+                 "fixed (each point's H), or a strategy label (adaptive, random-stop:mean=1.31, ...) capped at the point's H")
+      ->capture_default_str();
   app.add_option("--out", out, "CSV file to write (required)")->required();
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")->capture_default_str();
   if (const int code = ar::parse_flags(app, argc, argv); code >= 0) return code;
@@ -230,7 +247,7 @@ int main(int argc, char** argv) {
     csv.precision(6);
     csv << "dimension,value,particles,value_hidden,batch,horizon,ensemble,learn_ms,learn_mflop,learn_gflops,rollout_ms,"
            "rollout_mflop,rollout_gflops,rollout_exec_gflops_of_ceiling,simulated_per_rollout,gemm_gflops,"
-           "learn_exec_mflop,learn_exec_gflops,rollout_exec_mflop,rollout_exec_gflops\n";
+           "learn_exec_mflop,learn_exec_gflops,rollout_exec_mflop,rollout_exec_gflops,steps_per_rollout,rule\n";
     for (const Row& r : rows) {
       const Cost& c = done.at(r.point);
       const Point& p = r.point;
@@ -240,7 +257,7 @@ int main(int argc, char** argv) {
           << c.rollout_mflop / c.rollout_ms << ',' << c.rollout_exec_mflop / c.rollout_ms / ceiling << ','
           << c.simulated_per_rollout << ',' << ceiling << ',' << c.learn_exec_mflop << ','
           << c.learn_exec_mflop / c.learn_ms << ',' << c.rollout_exec_mflop << ',' << c.rollout_exec_mflop / c.rollout_ms
-          << '\n';
+          << ',' << c.steps_per_rollout << ',' << rule_label() << '\n';
     }
     ar::write_file_atomic(out, csv.str());
 

@@ -134,6 +134,12 @@ if(AR_BUILD_EXPERIMENTS)
            --horizons 1,2 --ensembles 1,2 --repeats 1 --min-time 0 --warm-steps 40 --out ${CMAKE_CURRENT_BINARY_DIR}/cost_curves_smoke.csv)
   set_tests_properties(bench_cost_curves.smoke PROPERTIES
     PASS_REGULAR_EXPRESSION "GEMM ceiling[^\n]*: [0-9.]+ GFLOP/s.*[|] horizon [|] 1,2 [|] -?[0-9.]+ [|].*[|] ensemble [|] 1,2 [|] -?[0-9.]+ [|].*written: ")
+  add_test(NAME bench_cost_curves.other_rule COMMAND $<TARGET_FILE:bench_cost_curves> --rule random-stop:mean=1.5 --particles 5
+           --widths 64 --batches 32 --horizons 5 --ensembles 1 --repeats 1 --min-time 0 --warm-steps 40
+           --out ${CMAKE_CURRENT_BINARY_DIR}/cost_curves_rule.csv)
+  set_tests_properties(bench_cost_curves.other_rule PROPERTIES PASS_REGULAR_EXPRESSION "[|] horizon [|] 5 [|].*written: ")
+  add_test(NAME bench_cost_curves.rejects_unknown_rule COMMAND $<TARGET_FILE:bench_cost_curves> --rule bogus --out cost_curves_bad.csv)
+  set_tests_properties(bench_cost_curves.rejects_unknown_rule PROPERTIES WILL_FAIL TRUE)
   add_test(NAME bench_cost_curves.rejects_bad_horizon COMMAND $<TARGET_FILE:bench_cost_curves> --horizons 0 --out cost_curves_bad.csv)
   set_tests_properties(bench_cost_curves.rejects_bad_horizon PROPERTIES WILL_FAIL TRUE)
   add_test(NAME bench_micro.smoke COMMAND $<TARGET_FILE:bench_micro> --benchmark_min_time=0)
