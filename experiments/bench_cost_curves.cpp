@@ -50,13 +50,6 @@
 
 namespace {
 
-/// The rule every point uses: "fixed" (the point's H), or any strategy label, whose cap is
-/// then the point's H (--rule).
-std::string& rule_label() {
-  static std::string label = "fixed";
-  return label;
-}
-
 /// One point of the sweep.
 struct Point {
   int64_t particles = 10, value_hidden = 256, batch = 32, horizon = 5, ensemble = 1;
@@ -117,22 +110,23 @@ double gemm_ceiling(int64_t repeats, double min_time) {
   return 2.0 * n * n * n / t.seconds / 1e9;
 }
 
-/// The agent configuration of a point (validated).
-ar::VLearningConfig config_of(const Point& p) {
+/// The agent configuration of a point (validated). `rule`: "fixed" (the point's H), or any
+/// strategy label, whose cap is then the point's H (--rule).
+ar::VLearningConfig config_of(const Point& p, const std::string& rule) {
   ar::VLearningConfig c;
   c.value_hidden = p.value_hidden;
   c.batch = p.batch;
   c.uncertainty = p.ensemble == 1 ? "dropout" : "ensemble:e=" + std::to_string(p.ensemble);
-  c.rollout = rule_label() == "fixed"
+  c.rollout = rule == "fixed"
                   ? ar::RolloutOptions().strategy("fixed" + std::to_string(p.horizon)).particles(p.particles)
-                  : ar::rollout_options_from_label(rule_label()).particles(p.particles).max_horizon(p.horizon);
+                  : ar::rollout_options_from_label(rule).particles(p.particles).max_horizon(p.horizon);
   c.validate();
   return c;
 }
 
-Cost measure(const Point& p, int64_t warm_steps, int64_t repeats, double min_time) {
+Cost measure(const Point& p, const std::string& rule, int64_t warm_steps, int64_t repeats, double min_time) {
   std::unique_ptr<ar::Env> env = ar::make_env("CartPole-v1");
-  const ar::VLearningConfig c = config_of(p);
+  const ar::VLearningConfig c = config_of(p, rule);
   const ar::RunRngs rngs(0);
   ar::VLearningAgent agent(c, env->observation_space(), env->action_space(), ar::termination_fn("CartPole-v1"), rngs);
   // Learning starts at max(learning_starts, N) transitions: warm up past it.
@@ -187,7 +181,7 @@ int main(int argc, char** argv) {
       horizons{1, 2, 5, 10, 20}, ensembles{1, 2, 5, 10};
   int64_t repeats = 5, warm_steps = 300;
   double min_time = 0.3;
-  std::string out, log_level = "warn";
+  std::string out, log_level = "warn", rule = "fixed";
   app.add_option("--particles", particles, "K values (base 10)")->delimiter(',')->capture_default_str()
       ->check(CLI::Range(int64_t{2}, int64_t{1000}));
   app.add_option("--widths", widths, "V hidden widths (base 256)")->delimiter(',')->capture_default_str()
@@ -204,7 +198,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0.0, 600.0));
   app.add_option("--warm-steps", warm_steps, "env steps before timing (at least N + 8)")->capture_default_str()
       ->check(CLI::Range(int64_t{1}, int64_t{1000000}));
-  app.add_option("--rule", rule_label(),
+  app.add_option("--rule", rule,
                  "fixed (each point's H), or a strategy label (adaptive, random-stop:mean=1.31, ...) capped at the point's H")
       ->capture_default_str();
   app.add_option("--out", out, "CSV file to write (required)")->required();
@@ -232,13 +226,13 @@ int main(int argc, char** argv) {
     for (const int64_t v : ensembles) rows.push_back({"ensemble", v, [&] { Point p; p.ensemble = v; return p; }()});
 
     // Every point's configuration is checked before anything is timed.
-    for (const Row& r : rows) (void)config_of(r.point);
+    for (const Row& r : rows) (void)config_of(r.point, rule);
     const double ceiling_before = gemm_ceiling(repeats, min_time);
     std::map<Point, Cost> done;  // the base point recurs in every sweep: measured once
     for (const Row& r : rows) {
       if (done.count(r.point)) continue;
       spdlog::info("measuring {} = {}", r.dimension, r.value);
-      done[r.point] = measure(r.point, warm_steps, repeats, min_time);
+      done[r.point] = measure(r.point, rule, warm_steps, repeats, min_time);
     }
     const double ceiling_after = gemm_ceiling(repeats, min_time);
     const double ceiling = std::max(ceiling_before, ceiling_after);
@@ -257,7 +251,7 @@ int main(int argc, char** argv) {
           << c.rollout_mflop / c.rollout_ms << ',' << c.rollout_exec_mflop / c.rollout_ms / ceiling << ','
           << c.simulated_per_rollout << ',' << ceiling << ',' << c.learn_exec_mflop << ','
           << c.learn_exec_mflop / c.learn_ms << ',' << c.rollout_exec_mflop << ',' << c.rollout_exec_mflop / c.rollout_ms
-          << ',' << c.steps_per_rollout << ',' << rule_label() << '\n';
+          << ',' << c.steps_per_rollout << ',' << rule << '\n';
     }
     ar::write_file_atomic(out, csv.str());
 

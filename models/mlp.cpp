@@ -213,12 +213,10 @@ torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tens
   // on both paths below (run_small when that input is contiguous).
   const bool shared_first = masks != nullptr && x.dim() == 3 && x.size(0) > 1 && x.stride(0) == 0 &&
                             (backward || options_.hidden() >= kSparseDropoutMinWidth || x[0].is_contiguous());
-  count_flops(rows, backward, /*executed_too=*/!shared_first);
+  count_flops(rows, backward);
   if (shared_first) {
-    int64_t macs = 0;
-    for (const torch::Tensor& w : weights_) macs += w.size(0) * w.size(1);
     const int64_t saved = (x.size(0) - 1) * x.size(1) * weights_[0].size(0) * weights_[0].size(1);
-    mlp_executed_flop_counter() += 2 * (macs * rows - saved) * (backward ? 3 : 1);
+    mlp_executed_flop_counter() -= 2 * saved * (backward ? 3 : 1);
   }
   // Narrow nets without autograd: one torch-free call instead of ~3 torch ops per layer.
   if (!torch::GradMode::is_enabled() && options_.hidden() < kSparseDropoutMinWidth) {
