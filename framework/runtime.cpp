@@ -1,8 +1,8 @@
 #include "framework/runtime.h"
 
 #include "models/kernels/isa.h"
+#include "models/training.h"
 
-#include <ATen/Version.h>
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
@@ -41,10 +41,7 @@ void configure_threads(int threads) {
 ComputeBackends compute_backends() {
   ComputeBackends b;
   b.kernels = ar::kernels::active_isa();
-  const std::string config = at::show_config();
-  const std::string key = "CPU capability usage: ";
-  const size_t at = config.find(key);
-  b.torch = at == std::string::npos ? "unknown" : config.substr(at + key.size(), config.find('\n', at) - at - key.size());
+  b.torch = torch_cpu_capability();
   const char* core = openblas_get_corename != nullptr ? openblas_get_corename() : nullptr;
   b.blas = core != nullptr ? core : "unknown";
   return b;

@@ -2,6 +2,9 @@
 
 #include "models/state.h"
 
+#include "models/kernels/optim.h"
+
+#include <ATen/Version.h>
 #include <torch/torch.h>
 
 #include <cmath>
@@ -92,11 +95,23 @@ void Adam::step() {
   ++step_;
   const double bias_correction1 = 1.0 - std::pow(beta1, static_cast<double>(step_));
   const double bias_correction2 = 1.0 - std::pow(beta2, static_cast<double>(step_));
-  // torch::optim::Adam's arithmetic, op for op, on the flat vectors.
-  exp_avg_.mul_(beta1).add_(flat_grad_, 1.0 - beta1);
-  exp_avg_sq_.mul_(beta2).addcmul_(flat_grad_, flat_grad_, 1.0 - beta2);
-  const torch::Tensor denom = (exp_avg_sq_.sqrt() / std::sqrt(bias_correction2)).add_(eps);
-  flat_param_.addcdiv_(exp_avg_, denom, -lr_ / bias_correction1);
+  const double step_size = -lr_ / bias_correction1;
+  const std::string& capability = torch_cpu_capability();
+  if (capability == "unknown") {
+    // torch::optim::Adam's arithmetic, op for op, on the flat vectors.
+    exp_avg_.mul_(beta1).add_(flat_grad_, 1.0 - beta1);
+    exp_avg_sq_.mul_(beta2).addcmul_(flat_grad_, flat_grad_, 1.0 - beta2);
+    const torch::Tensor denom = (exp_avg_sq_.sqrt() / std::sqrt(bias_correction2)).add_(eps);
+    flat_param_.addcdiv_(exp_avg_, denom, step_size);
+  } else {
+    // The same arithmetic in one pass, rounded as those ops round (kernels/optim.h).
+    const kernels::AdamScalars sc{static_cast<float>(beta1), static_cast<float>(1.0 - beta1),
+                                  static_cast<float>(beta2), static_cast<float>(1.0 - beta2),
+                                  static_cast<float>(std::sqrt(bias_correction2)), static_cast<float>(eps),
+                                  static_cast<float>(step_size)};
+    kernels::adam_step(flat_param_.data_ptr<float>(), exp_avg_.data_ptr<float>(), exp_avg_sq_.data_ptr<float>(),
+                       flat_grad_.data_ptr<float>(), flat_param_.numel(), sc, torch_kernels_fuse_multiply_add());
+  }
   // The parameters are views made by set_data, whose version counters are their own: without
   // this, Mlp's cached transposed weight kept serving the weight of the first call.
   for (const torch::Tensor& p : params_) torch::autograd::impl::bump_version(p);
@@ -221,7 +236,33 @@ void soft_update(torch::nn::Module& target, const torch::nn::Module& source, dou
   torch::NoGradGuard no_grad;
   const auto tp = target.parameters(), sp = source.parameters();
   check_same(tp, sp, "soft_update");
-  for (size_t i = 0; i < tp.size(); ++i) tp[i].mul_(1.0 - tau).add_(sp[i], tau);
+  const bool by_kernel = torch_cpu_capability() != "unknown";
+  for (size_t i = 0; i < tp.size(); ++i) {
+    if (by_kernel && tp[i].is_contiguous() && sp[i].is_contiguous() && tp[i].scalar_type() == torch::kFloat32 &&
+        sp[i].scalar_type() == torch::kFloat32) {
+      // tp.mul_(1 - tau).add_(sp, tau) in one pass, rounded as those two ops round.
+      kernels::soft_update(tp[i].data_ptr<float>(), sp[i].data_ptr<float>(), tp[i].numel(), static_cast<float>(1.0 - tau),
+                           static_cast<float>(tau), torch_kernels_fuse_multiply_add());
+      torch::autograd::impl::bump_version(tp[i]);
+    } else {
+      tp[i].mul_(1.0 - tau).add_(sp[i], tau);
+    }
+  }
 }
+
+const std::string& torch_cpu_capability() {
+  // Read once: libtorch fixes its kernel level at its first vectorized op.
+  static const std::string level = [] {
+    const std::string config = at::show_config();
+    const std::string key = "CPU capability usage: ";
+    const size_t at = config.find(key);
+    if (at == std::string::npos) return std::string("unknown");
+    const std::string v = config.substr(at + key.size(), config.find('\n', at) - at - key.size());
+    return v == "AVX512" || v == "AVX2" || v == "NO AVX" ? v : std::string("unknown");
+  }();
+  return level;
+}
+
+bool torch_kernels_fuse_multiply_add() { return torch_cpu_capability() == "AVX512" || torch_cpu_capability() == "AVX2"; }
 
 }  // namespace ar

@@ -32,8 +32,9 @@ class DivergenceError : public std::runtime_error {
 /// 0.999, eps 1e-8, no weight decay, no amsgrad) over every parameter of one module, stepped as
 /// one flat vector. The constructor moves the parameters and their gradients into two
 /// contiguous buffers (each parameter becomes a view of its slice, values unchanged), so a step
-/// is six tensor ops whatever the number of parameter tensors; torch's Adam spends about ten
-/// small ops per tensor, which dominated the step of the 8-wide f and r. Gradients accumulate
+/// is one pass over them whatever the number of parameter tensors (kernels::adam_step, bit for
+/// bit the result of torch's ops); torch's Adam spends about ten small ops per tensor, which
+/// dominated the step of the 8-wide f and r. Gradients accumulate
 /// into the flat buffer because they are kept defined: zero_grad() zeroes them instead of
 /// resetting them. A step writes through the flat buffer, which does not reach the parameters'
 /// own version counters (set_data keeps them separate), so step() bumps each one as an in-place
@@ -109,7 +110,17 @@ void load_parameters(torch::nn::Module& module, const std::string& path);
 
 /// target <- source for every parameter and buffer (same architecture, else std::invalid_argument).
 void hard_update(torch::nn::Module& target, const torch::nn::Module& source);
-/// target <- (1 - tau) target + tau source for every parameter; tau in (0, 1].
+/// target <- (1 - tau) target + tau source for every parameter; tau in (0, 1]. Bit for bit
+/// target.mul_(1 - tau).add_(source, tau), in one pass per parameter (kernels/optim.h).
 void soft_update(torch::nn::Module& target, const torch::nn::Module& source, double tau);
+
+/// libtorch's CPU kernel level as at::show_config() names it: "AVX512", "AVX2" or "NO AVX"
+/// ("unknown" if it names another). Read at the first call; libtorch fixes the level at its first
+/// vectorized op (ATEN_CPU_CAPABILITY, which kernels::configure_isa may lower).
+const std::string& torch_cpu_capability();
+/// True when libtorch's element-wise kernels compute a + s * b as one multiply-add (its AVX2 and
+/// AVX-512 kernels), false for its default ones: how the optimizer kernels must round to give
+/// libtorch's results (kernels/optim.h).
+bool torch_kernels_fuse_multiply_add();
 
 }  // namespace ar

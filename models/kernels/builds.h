@@ -1,10 +1,11 @@
 #pragma once
 /// \file
-/// The per-instruction-set builds behind kernels::fast_tanh, kernels::mc_dropout_head and
-/// kernels::small_mlp_forward, for
+/// The per-instruction-set builds behind kernels::fast_tanh, kernels::mc_dropout_head,
+/// kernels::small_mlp_forward and the optimizer kernels (optim.h), for
 /// dispatch.cpp and for tests that check every build on any CPU. Call the avx2 ones only when
 /// the CPU has AVX2 and FMA (cpu_has_avx2_fma()).
 
+#include "models/kernels/optim.h"
 #include "models/kernels/small_mlp.h"
 
 #include <cstdint>
@@ -34,5 +35,11 @@ void small_mlp_avx2(const float* x, int64_t k, int64_t b, int64_t x_k_stride, co
                     int64_t n_layers, const float* const* masks, float* out);
 void small_mlp_generic(const float* x, int64_t k, int64_t b, int64_t x_k_stride, const DenseLayer* layers,
                        int64_t n_layers, const float* const* masks, float* out);
+
+void adam_step_fma(float* param, float* exp_avg, float* exp_avg_sq, const float* grad, int64_t n, const AdamScalars& s);
+void adam_step_plain(float* param, float* exp_avg, float* exp_avg_sq, const float* grad, int64_t n,
+                     const AdamScalars& s);
+void soft_update_fma(float* target, const float* source, int64_t n, float keep, float tau);
+void soft_update_plain(float* target, const float* source, int64_t n, float keep, float tau);
 
 }  // namespace ar::kernels

@@ -4,6 +4,7 @@
 #include "models/kernels/dense.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
+#include "models/kernels/optim.h"
 #include "models/kernels/small_mlp.h"
 
 #include "models/kernels/isa.h"
@@ -84,6 +85,27 @@ bool dense_affine(const float* x, int64_t rows, int64_t in, const float* wt, con
   if (!dense_affine_takes(out)) return false;
   dense_affine_avx512(x, rows, in, wt, bias, out, y);
   return true;
+}
+
+namespace {
+// The fused builds use FMA instructions whatever AR_KERNEL_ISA says: they follow libtorch's
+// kernels, not ours, and libtorch runs its AVX2 ones only on a CPU with FMA.
+void require_fma(bool fused, const char* who) {
+  if (fused && !(__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))) {
+    throw std::logic_error(std::string(who) + ": fused = true needs a CPU with AVX2 and FMA");
+  }
+}
+}  // namespace
+
+void adam_step(float* param, float* exp_avg, float* exp_avg_sq, const float* grad, int64_t n, const AdamScalars& s,
+               bool fused) {
+  require_fma(fused, "kernels::adam_step");
+  (fused ? adam_step_fma : adam_step_plain)(param, exp_avg, exp_avg_sq, grad, n, s);
+}
+
+void soft_update(float* target, const float* source, int64_t n, float keep, float tau, bool fused) {
+  require_fma(fused, "kernels::soft_update");
+  (fused ? soft_update_fma : soft_update_plain)(target, source, n, keep, tau);
 }
 
 const char* fast_tanh_isa() { return cpu_has_avx2_fma() ? "avx2" : "generic"; }

@@ -37,6 +37,28 @@ TEST(Adam, StepsExactlyLikeTorchAdam) {
                                             << (pa[i] - pb[i]).abs().max().item<double>();
   }
   EXPECT_EQ(ours.steps(), 25);
+  EXPECT_NE(torch_cpu_capability(), "unknown") << "the one-pass step is not the one tested here";
+}
+
+TEST(SoftUpdate, EqualsTorchsTwoOpsBitForBit) {
+  // Its one-pass kernel against target.mul_(1 - tau).add_(source, tau) under libtorch's own
+  // kernels (ctest runs this suite again under the generic cap, where they do not fuse).
+  at::Generator g = make_generator(8);
+  Mlp a(MlpOptions(5, 3).hidden(33).dropout(0.0), g), b(MlpOptions(5, 3).hidden(33).dropout(0.0), g);
+  std::vector<torch::Tensor> expected;
+  {
+    torch::NoGradGuard no_grad;
+    const auto ta = a->parameters(), tb = b->parameters();
+    for (size_t i = 0; i < ta.size(); ++i) expected.push_back(ta[i].clone().mul_(1.0 - 0.005).add_(tb[i], 0.005));
+  }
+  const int64_t version = a->weight(0)._version();
+  soft_update(*a, *b, 0.005);
+  const auto ta = a->parameters();
+  for (size_t i = 0; i < ta.size(); ++i) {
+    EXPECT_TRUE(torch::equal(ta[i], expected[i])) << "parameter " << i << " (libtorch " << torch_cpu_capability() << ")";
+  }
+  // Mlp caches a transposed weight by version: an update the cache cannot see is a stale net.
+  EXPECT_GT(a->weight(0)._version(), version);
 }
 
 TEST(Adam, ParametersBecomeViewsOfOneBufferWithTheirValuesKept) {

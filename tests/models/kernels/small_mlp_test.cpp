@@ -72,10 +72,46 @@ TEST(SmallMlp, EveryBuildMatchesAPlainReference) {
   const std::vector<Case> cases = {{10, 32, {6, 8, 8, 4}, true, true},   {10, 32, {6, 8, 8, 4}, false, true},
                                    {3, 5, {10, 8, 8, 1}, false, false},  {4, 3, {3, 5, 7, 9, 2}, true, true},
                                    {2, 4, {3, 2}, false, false},         {1, 7, {4, 16, 3}, true, true},
-                                   {5, 2, {6, 8, 8, 4}, true, false}};
+                                   {5, 2, {6, 8, 8, 4}, true, false},    {10, 32, {9, 32, 32, 6}, true, true},
+                                   {10, 33, {4, 8, 8, 3}, false, true},  {3, 9, {5, 24, 40, 56}, false, true},
+                                   {2, 5, {7, 48, 63, 64}, true, false}, {2, 3, {3, 65, 2}, false, false}};
   for (const Case& c : cases) {
     check_case(c, small_mlp_generic, "generic");
     if (cpu_has_avx2_fma()) check_case(c, small_mlp_avx2, "avx2");
+  }
+}
+
+// One linear layer of every width the vector paths take (4 to 64, padded to a multiple of 8
+// above 4), bit for bit against the chain bias + x_0 w_0 + x_1 w_1 + ... in float: the avx2
+// build contracts each step into one multiply-add, the generic build rounds the product and the
+// sum separately. Eight rows: whole groups of the kernels' row blocking (the rows after the last
+// group take the scalar loop, whose rounding is the compiler's).
+__attribute__((optimize("fp-contract=off"))) float plain_step(float acc, float x, float w) { return acc + x * w; }
+
+TEST(SmallMlp, VectorPathsSumInOrder) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  const int64_t in = 9, rows = 8;
+  for (int64_t out = 4; out <= 64; ++out) {
+    std::vector<float> w(out * in), bias(out), x(rows * in);
+    for (float& v : w) v = u(rng);
+    for (float& v : bias) v = u(rng);
+    for (float& v : x) v = u(rng);
+    const DenseLayer layer{w.data(), bias.data(), in, out};
+    for (const bool fma : {false, true}) {
+      if (fma && !cpu_has_avx2_fma()) continue;
+      std::vector<float> y(rows * out, -7.0f);
+      (fma ? small_mlp_avx2 : small_mlp_generic)(x.data(), 1, rows, 0, &layer, 1, nullptr, y.data());
+      for (int64_t r = 0; r < rows; ++r) {
+        for (int64_t o = 0; o < out; ++o) {
+          float z = bias[o];
+          for (int64_t j = 0; j < in; ++j) {
+            z = fma ? std::fma(x[r * in + j], w[o * in + j], z) : plain_step(z, x[r * in + j], w[o * in + j]);
+          }
+          ASSERT_EQ(y[r * out + o], z) << (fma ? "avx2" : "generic") << " width " << out << " at (" << r << ", " << o << ")";
+        }
+      }
+    }
   }
 }
 
