@@ -6,9 +6,14 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <c10/core/CPUAllocator.h>
+
 #include <malloc.h>
 
+#include <cstdlib>
+#include <mutex>
 #include <stdexcept>
+#include <vector>
 
 // Provided by OpenBLAS when it is the BLAS torch loaded; weak so that another BLAS still links.
 extern "C" void openblas_set_num_threads(int) __attribute__((weak));
@@ -16,11 +21,105 @@ extern "C" char* openblas_get_corename() __attribute__((weak));
 
 namespace ar {
 
+namespace {
+
+// libtorch's CPU tensors through free lists of size classes, four per power of two from 64 bytes
+// to 4 MiB (at most 25% rounding); larger blocks go straight to the heap. Each block starts with
+// a 64-byte header holding its class, so the data stays 64-byte aligned like libtorch's own
+// allocator. A freed block waits in its class's list for the next request of that class.
+class CachingCpuAllocator final : public c10::Allocator {
+ public:
+  static constexpr size_t kHeader = 64, kAlign = 64;
+  static constexpr int kDirect = -1;
+
+  c10::DataPtr allocate(size_t nbytes) const override {
+    if (nbytes == 0) return {nullptr, nullptr, &release, c10::Device(c10::DeviceType::CPU)};
+    const int cls = size_class(nbytes + kHeader);
+    void* block = nullptr;
+    {
+      std::lock_guard<std::mutex> lock(state().mutex);
+      ++state().stats.allocations;
+      if (cls != kDirect && !state().free[cls].empty()) {
+        block = state().free[cls].back();
+        state().free[cls].pop_back();
+        ++state().stats.reused;
+        state().stats.cached_bytes -= static_cast<int64_t>(class_bytes(cls));
+      }
+    }
+    if (block == nullptr) {
+      const size_t bytes = cls == kDirect ? nbytes + kHeader : class_bytes(cls);
+      if (posix_memalign(&block, kAlign, bytes) != 0) {
+        throw std::bad_alloc();
+      }
+      *static_cast<int*>(block) = cls;
+    }
+    void* data = static_cast<char*>(block) + kHeader;
+    return {data, data, &release, c10::Device(c10::DeviceType::CPU)};
+  }
+  c10::DeleterFnPtr raw_deleter() const override { return &release; }
+
+  static CpuAllocatorStats stats() {
+    std::lock_guard<std::mutex> lock(state().mutex);
+    return state().stats;
+  }
+
+ private:
+  static constexpr int kClasses = 4 * 17;  // 2^6 .. 2^22 bytes
+
+  struct State {
+    std::mutex mutex;
+    std::vector<void*> free[kClasses];
+    CpuAllocatorStats stats;
+  };
+  // Never destroyed: tensors freed during static destruction still find their lists.
+  static State& state() {
+    static State* s = new State();
+    return *s;
+  }
+  static size_t class_bytes(int cls) {
+    const int octave = cls / 4, quarter = cls % 4;
+    return (size_t{64} << octave) + (size_t{16} << octave) * static_cast<size_t>(quarter);
+  }
+  static int size_class(size_t bytes) {
+    for (int c = 0; c < kClasses; ++c) {
+      if (class_bytes(c) >= bytes) return c;
+    }
+    return kDirect;
+  }
+  static void release(void* data) {
+    if (data == nullptr) return;
+    void* block = static_cast<char*>(data) - kHeader;
+    const int cls = *static_cast<int*>(block);
+    if (cls == kDirect) {
+      std::free(block);
+      return;
+    }
+    std::lock_guard<std::mutex> lock(state().mutex);
+    state().free[cls].push_back(block);
+    state().stats.cached_bytes += static_cast<int64_t>(class_bytes(cls));
+  }
+};
+
+CachingCpuAllocator& caching_allocator() {
+  static CachingCpuAllocator* a = new CachingCpuAllocator();
+  return *a;
+}
+
+}  // namespace
+
 void configure_allocator() {
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 512 << 20);
   mallopt(M_TOP_PAD, 64 << 20);
+  // Priority above libtorch's registration (0): later SetCPUAllocator calls of lower priority
+  // do not undo it. Tensors allocated before keep their own deleter.
+#if !defined(__SANITIZE_ADDRESS__)
+  // Under AddressSanitizer libtorch's own allocator stays, so that every free reaches it.
+  c10::SetCPUAllocator(&caching_allocator(), /*priority=*/1);
+#endif
 }
+
+CpuAllocatorStats cpu_allocator_stats() { return CachingCpuAllocator::stats(); }
 
 void configure_threads(int threads) {
   if (threads < 1) {

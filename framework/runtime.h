@@ -2,6 +2,7 @@
 /// \file
 /// Process-level runtime settings for mains and tests: thread counts and logging.
 
+#include <cstdint>
 #include <string>
 
 namespace ar {
@@ -17,9 +18,20 @@ void configure_threads(int threads);
 /// mmap threshold 256 MiB, trim threshold 512 MiB, top pad 64 MiB). Tensors of a few hundred KiB
 /// are allocated and freed at every step; with glibc's defaults each of them can come back as
 /// fresh pages, and the page faults were 17% of a V-learning run's time (docs/performance.md).
-/// Peak RSS grows by at most the largest working set, not per step. Call once, at the start of
-/// main(); configure_threads() calls it.
+/// Peak RSS grows by at most the largest working set, not per step. Also makes libtorch's CPU
+/// tensors come from a caching allocator (size classes, four per power of two up to 4 MiB, each
+/// freed block kept for the next request of its class): a Dyna-Q step allocates ~100 small
+/// tensors and malloc/free were ~15% of its time. Values are unaffected; only where the bytes
+/// live changes. Call once, at the start of main(); configure_threads() calls it.
 void configure_allocator();
+
+/// Counters of the caching allocator since the process started (tests and benchmarks).
+struct CpuAllocatorStats {
+  int64_t allocations = 0;   ///< requests of a non-empty block
+  int64_t reused = 0;        ///< of them, served from a free list
+  int64_t cached_bytes = 0;  ///< bytes waiting in the free lists now
+};
+CpuAllocatorStats cpu_allocator_stats();
 
 /// The instruction-set levels one process computes with; results are bit-identical across
 /// machines only where all three agree (README, "Reproducibility").

@@ -21,7 +21,7 @@ endforeach()
 ar_add_test(framework_tests
   SOURCES framework/experiment_test.cpp framework/horizon_rules_test.cpp framework/io_test.cpp
           framework/labels_test.cpp framework/loop_test.cpp framework/particles_test.cpp framework/replay_test.cpp
-          framework/rollout_test.cpp framework/seeding_test.cpp framework/calibration_test.cpp
+          framework/rollout_test.cpp framework/seeding_test.cpp framework/calibration_test.cpp framework/runtime_test.cpp
   LIBS ar::framework)
 ar_add_test(agents_tests
   SOURCES agents/agent_util_test.cpp agents/checkpoint_test.cpp agents/ddpg_test.cpp agents/dynaq_test.cpp agents/vlearning_test.cpp
