@@ -117,11 +117,34 @@ torch::Tensor observation_batch(const std::vector<Eigen::VectorXf>& observations
 
 void summarize_rollout(const RolloutResult& sim, const torch::Tensor& active, UpdateInfo& info) {
   auto finite_mean = [](const torch::Tensor& t) {
+    // Rules that record no errors leave them all NaN: that common case needs no torch ops.
+    if (t.scalar_type() == torch::kFloat32 && t.is_contiguous()) {
+      const float* p = t.data_ptr<float>();
+      bool any = false;
+      for (int64_t i = 0; i < t.numel() && !any; ++i) any = std::isfinite(p[i]);
+      if (!any) return std::nan("");
+    }
     const torch::Tensor f = t.masked_select(torch::isfinite(t));
     return f.numel() ? f.to(torch::kDouble).mean().item<double>() : std::nan("");
   };
-  const torch::Tensor h = sim.horizon.masked_select(active);
-  info.mean_horizon = h.numel() ? h.to(torch::kDouble).mean().item<double>() : 0.0;
+  if (sim.horizon.scalar_type() == torch::kLong && active.scalar_type() == torch::kBool && sim.horizon.is_contiguous() &&
+      active.is_contiguous() && sim.horizon.sizes() == active.sizes()) {
+    // The horizons are integers: their sum is exact in int64, and sum / count is what torch's
+    // mean (a sum, then a division) gives.
+    const int64_t* h = sim.horizon.data_ptr<int64_t>();
+    const bool* a = active.data_ptr<bool>();
+    int64_t sum = 0, count = 0;
+    for (int64_t i = 0; i < active.numel(); ++i) {
+      if (a[i]) {
+        sum += h[i];
+        ++count;
+      }
+    }
+    info.mean_horizon = count ? static_cast<double>(sum) / static_cast<double>(count) : 0.0;
+  } else {
+    const torch::Tensor h = sim.horizon.masked_select(active);
+    info.mean_horizon = h.numel() ? h.to(torch::kDouble).mean().item<double>() : 0.0;
+  }
   info.mean_model_error = finite_mean(sim.model_error);
   info.mean_value_error = finite_mean(sim.value_error);
   info.simulated = sim.size();

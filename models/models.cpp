@@ -86,7 +86,7 @@ torch::Tensor DynamicsModelImpl::inputs(const torch::Tensor& states, const torch
                "states [..., " + std::to_string(d) + "] and actions [..., " + std::to_string(a) +
                    "] with the same leading dims");
   }
-  return input_norm_->normalize(torch::cat({states, actions}, -1));
+  return input_norm_->normalize_concat(states, actions);
 }
 
 void DynamicsModelImpl::fit_normalization(const torch::Tensor& states, const torch::Tensor& actions,
@@ -103,7 +103,7 @@ void DynamicsModelImpl::fit_normalization(const torch::Tensor& states, const tor
 
 torch::Tensor DynamicsModelImpl::predict(const torch::Tensor& states, const torch::Tensor& actions) const {
   const torch::Tensor x = inputs(states, actions, "DynamicsModel::predict");
-  return states + target_norm_->denormalize(net_->forward(x));
+  return target_norm_->add_denormalized(states, net_->forward(x));
 }
 
 torch::Tensor DynamicsModelImpl::predict_sampled(const torch::Tensor& states, const torch::Tensor& actions,
@@ -121,7 +121,7 @@ torch::Tensor DynamicsModelImpl::predict_masked(const torch::Tensor& states, con
   torch::Tensor a = actions;
   if (actions.dim() == 2) a = actions.unsqueeze(0).expand({states.size(0), actions.size(0), actions.size(1)});
   const torch::Tensor x = inputs(states, a, "DynamicsModel::predict_masked");
-  return states + target_norm_->denormalize(net_->forward_masked(x, masks));
+  return target_norm_->add_denormalized(states, net_->forward_masked(x, masks));
 }
 
 DropoutMasks DynamicsModelImpl::sample_masks(int64_t particles, at::Generator& gen) const {

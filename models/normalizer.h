@@ -8,7 +8,9 @@
 
 namespace ar {
 
-/// Holds mean [D] and std [D] as module buffers. Starts as the identity (mean 0, std 1).
+/// Holds mean [D] and std [D] as module buffers. Starts as the identity (mean 0, std 1). Without
+/// autograd, float32 inputs take host loops (kernels/elementwise.h) that round exactly as the
+/// torch ops they replace.
 class NormalizerImpl : public torch::nn::Module {
  public:
   explicit NormalizerImpl(int64_t dim);
@@ -19,8 +21,14 @@ class NormalizerImpl : public torch::nn::Module {
   void fit(const torch::Tensor& data);
   /// (x - mean) / std, x [..., D] -> [..., D].
   torch::Tensor normalize(const torch::Tensor& x) const;
+  /// (concat(a, b) - mean) / std with a [..., Da], b [..., D - Da] of the same leading dims ->
+  /// [..., D]: normalize(torch::cat({a, b}, -1)) in one pass when autograd does not follow.
+  torch::Tensor normalize_concat(const torch::Tensor& a, const torch::Tensor& b) const;
   /// x * std + mean, x [..., D] -> [..., D].
   torch::Tensor denormalize(const torch::Tensor& x) const;
+  /// base + denormalize(x), base and x [..., D] of one shape -> [..., D], in one pass when
+  /// autograd does not follow.
+  torch::Tensor add_denormalized(const torch::Tensor& base, const torch::Tensor& x) const;
 
   int64_t dim() const { return mean_.size(0); }
   const torch::Tensor& mean() const { return mean_; }

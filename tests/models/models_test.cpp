@@ -1,6 +1,7 @@
 // DynamicsModel, RewardModel and ValueModel: shapes, normalization, MC statistics, options.
 #include "framework/seeding.h"
 #include "models/models.h"
+#include "models/normalizer.h"
 #include "models/training.h"
 
 #include <gtest/gtest.h>
@@ -83,6 +84,36 @@ TEST(DynamicsModel, NormalizationUsesPopulationStatisticsAndGuardsConstantColumn
   EXPECT_TRUE(torch::allclose(f->input_normalizer()->std(), torch::ones({4})));
   EXPECT_TRUE(torch::allclose(f->target_normalizer()->mean(), torch::tensor({2.0f, 0.0f})));
   EXPECT_TRUE(torch::allclose(f->target_normalizer()->std(), torch::tensor({1.0f, 1.0f})));
+}
+
+TEST(Normalizer, HostLoopsEqualTorchsOpsBitForBitAndAutogradStillFollows) {
+  at::Generator g = make_generator(12);
+  Normalizer n(7);
+  n->fit(torch::randn({50, 7}, g) * 3 + 1);
+  const torch::Tensor a = torch::randn({4, 5, 3}, g), b = torch::randn({4, 5, 4}, g), x = torch::cat({a, b}, -1);
+  const torch::Tensor base = torch::randn({4, 5, 7}, g);
+  torch::Tensor want_norm, want_denorm, want_add;
+  {
+    // The torch ops the host loops replace (their results through libtorch's kernels).
+    torch::NoGradGuard no_grad;
+    const torch::Tensor diff = x - n->mean();
+    want_norm = diff / n->std();
+    const torch::Tensor scaled = x * n->std();
+    want_denorm = scaled + n->mean();
+    want_add = base + want_denorm;
+  }
+  EXPECT_TRUE(torch::equal(n->normalize(x), want_norm));
+  EXPECT_TRUE(torch::equal(n->normalize_concat(a, b), want_norm));
+  // A strided view (an expanded action) is read as its values.
+  EXPECT_TRUE(torch::equal(n->normalize_concat(a, b[0].unsqueeze(0).expand({4, 5, 4})),
+                           n->normalize(torch::cat({a, b[0].unsqueeze(0).expand({4, 5, 4})}, -1))));
+  EXPECT_TRUE(torch::equal(n->denormalize(x), want_denorm));
+  EXPECT_TRUE(torch::equal(n->add_denormalized(base, x), want_add));
+  // An input that autograd follows takes the torch ops: its gradient arrives.
+  const torch::Tensor xg = x.clone().requires_grad_(true);
+  n->add_denormalized(base, n->normalize(xg)).sum().backward();
+  ASSERT_TRUE(xg.grad().defined());
+  EXPECT_TRUE(torch::allclose(xg.grad(), torch::ones_like(x)));
 }
 
 TEST(DynamicsModel, MaskedParticlesShareTheirMaskAndBroadcastActions) {
