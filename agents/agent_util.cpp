@@ -218,7 +218,7 @@ void learn_from_rollout(Rollout& rollout, const TransitionBatch& real, const Rol
       info.real_novelty = nearest_replay_distance(*replay, real_next, reference).mean().item<double>();
     }
   }
-  const double weight = update.mode == SimUpdate::Mode::kWeight ? static_cast<double>(m) / static_cast<double>(n_rollout) : 1.0;
+  const double weight = update.weight(m, n_rollout);
   const torch::Tensor terminal = sim.terminal.index_select(0, pick);
   train(TransitionBatch{sim.states.index_select(0, pick), sim.actions.index_select(0, pick),
                         sim.rewards.index_select(0, pick), sim.next_states.index_select(0, pick), terminal,

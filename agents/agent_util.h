@@ -86,7 +86,8 @@ torch::Tensor pick_rows(int64_t n, int64_t k, at::Generator& gen);
 /// (horizon 0 when the strategy is "none"), pick `n_rollout` simulated transitions and hand
 /// them to `train` as a TransitionBatch (terminated = predicted terminal, truncated = false).
 /// The rollout's sim_update_ decides the update: "full" always trains (weight 1), "min:n=N"
-/// skips it when fewer than N were picked, "weight" sets the batch's weight to picked / n_rollout.
+/// skips it when fewer than N were picked, "weight" sets the batch's weight to picked / n_rollout,
+/// "scale:x=F" to the constant F.
 /// Draws the rollout from `rollout_gen`, the pick from `pick_gen`. With `replay` set and the
 /// rollout's novelty_reference_ > 0 it also fills info.novelty (the picked transitions' s') and
 /// info.real_novelty (the real batch's non-terminal s') against that replay, drawing nothing.

@@ -92,7 +92,7 @@ struct SwitchFlags {
         ->check(CLI::IsMember({"known", "learned", "none"}));
     app.add_option("--sim-update", sim_update,
                    "the simulated update: full (always), min:n=N (skip when fewer than N picked), weight (loss x "
-                   "picked / N_rollout)")
+                   "picked / N_rollout), scale:x=F (loss x F, F in (0, 1])")
         ->capture_default_str();
     app.add_option("--refit-dynamics-every", refit_dynamics_every, refit_help)
         ->capture_default_str()

@@ -249,11 +249,26 @@ SimUpdate parse_sim_update(const std::string& label) {
     if (!p.given("n")) p.fail("n", "a count in [1, 1048576] (min:n=N)");
     s.mode = SimUpdate::Mode::kMin;
     s.min_count = p.integer("n", 1, int64_t{1} << 20);
+  } else if (l.name == "scale") {
+    const Params p(l, {{"x", "", "the constant weight of every simulated update's loss"}}, "sim update");
+    if (!p.given("x")) p.fail("x", "a weight in (0, 1] (scale:x=F)");
+    s.mode = SimUpdate::Mode::kScale;
+    s.scale = p.real("x", 0.0, 1.0);
+    if (!(s.scale > 0.0)) p.fail("x", "a weight in (0, 1] (scale:x=F)");
   } else {
-    throw std::invalid_argument("sim update '" + label + "' is invalid; expected full, min:n=N or weight");
+    throw std::invalid_argument("sim update '" + label + "' is invalid; expected full, min:n=N, weight or scale:x=F");
   }
-  s.label = s.mode == SimUpdate::Mode::kMin ? "min:n=" + std::to_string(s.min_count) : l.name;
+  if (s.mode == SimUpdate::Mode::kScale) {
+    s.label = Params(l, {{"x", "", ""}}, "sim update").canonical();
+  } else {
+    s.label = s.mode == SimUpdate::Mode::kMin ? "min:n=" + std::to_string(s.min_count) : l.name;
+  }
   return s;
+}
+
+double SimUpdate::weight(int64_t picked, int64_t n_rollout) const {
+  if (mode == Mode::kWeight) return static_cast<double>(picked) / static_cast<double>(n_rollout);
+  return mode == Mode::kScale ? scale : 1.0;
 }
 
 std::string canonical_termination(const std::string& mode) {

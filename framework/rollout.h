@@ -247,7 +247,8 @@ struct RolloutOptions {
   std::string termination_ = "known";
   /// The simulated update of the Dyna step (parse_sim_update): "full" (default: one update on the
   /// picked transitions however few, Algorithm 3 line 19), "min:n=N" (skip the update when fewer
-  /// than N were picked), "weight" (the update's loss weighted by picked / N_rollout).
+  /// than N were picked), "weight" (the update's loss weighted by picked / N_rollout),
+  /// "scale:x=F" (the loss weighted by the constant F in (0, 1]: the same updates, smaller).
   std::string sim_update_ = "full";
   /// The novelty diagnostic (UpdateInfo::novelty): the number of replay states the simulated
   /// transitions trained on are compared with (nearest_replay_distance); 0: off. Costs about
@@ -274,15 +275,20 @@ struct RolloutOptions {
 
 /// The parsed RolloutOptions::sim_update_.
 struct SimUpdate {
-  enum class Mode { kFull, kMin, kWeight };
+  enum class Mode { kFull, kMin, kWeight, kScale };
   Mode mode = Mode::kFull;
   /// kMin: the fewest picked transitions that still get an update.
   int64_t min_count = 0;
-  /// The canonical label ("full", "min:n=8", "weight").
+  /// kScale: the constant weight of every simulated update's loss.
+  double scale = 1.0;
+  /// The canonical label ("full", "min:n=8", "weight", "scale:x=0.25").
   std::string label = "full";
+  /// The weight of an update on `picked` of `n_rollout` simulated transitions: picked / n_rollout
+  /// (kWeight), the scale (kScale), else 1.
+  double weight(int64_t picked, int64_t n_rollout) const;
 };
-/// Parses "full", "min:n=N" (N in [1, 2^20]) or "weight". Throws std::invalid_argument naming the
-/// label and what was expected.
+/// Parses "full", "min:n=N" (N in [1, 2^20]), "weight" or "scale:x=F" (F in (0, 1]). Throws
+/// std::invalid_argument naming the label and what was expected.
 SimUpdate parse_sim_update(const std::string& label);
 /// The canonical RolloutOptions::termination_ ("known", "learned", "none"). Throws
 /// std::invalid_argument naming the value and the accepted ones.

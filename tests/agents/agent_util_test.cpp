@@ -122,6 +122,16 @@ TEST(SimUpdate, WeightIsPickedOverNRollout) {
   EXPECT_EQ(full->weight, 1.0);
 }
 
+TEST(SimUpdate, ScaleTrainsOnEverythingPickedAtItsConstantWeight) {
+  const auto b = simulated_update("scale:x=0.25");
+  ASSERT_TRUE(b.has_value());
+  EXPECT_EQ(b->size(), 12);
+  EXPECT_EQ(b->weight, 0.25);
+  const auto full = simulated_update("scale:x=0.25", /*n_rollout=*/8);
+  ASSERT_TRUE(full.has_value());
+  EXPECT_EQ(full->weight, 0.25);
+}
+
 TEST(SimUpdate, LabelsAreParsedAndBadOnesNamed) {
   EXPECT_EQ(parse_sim_update("full").label, "full");
   EXPECT_EQ(parse_sim_update("weight").mode, SimUpdate::Mode::kWeight);
@@ -129,14 +139,21 @@ TEST(SimUpdate, LabelsAreParsedAndBadOnesNamed) {
   EXPECT_EQ(m.mode, SimUpdate::Mode::kMin);
   EXPECT_EQ(m.min_count, 8);
   EXPECT_EQ(m.label, "min:n=8");
-  for (const char* bad : {"min", "min:n=0", "min:n=2.5", "weight:n=3", "full:x=1", "sometimes", ""}) {
+  const SimUpdate sc = parse_sim_update("scale:x=0.25");
+  EXPECT_EQ(sc.mode, SimUpdate::Mode::kScale);
+  EXPECT_EQ(sc.label, "scale:x=0.25");
+  EXPECT_EQ(sc.weight(3, 32), 0.25);
+  EXPECT_EQ(parse_sim_update("weight").weight(12, 32), 12.0 / 32.0);
+  EXPECT_EQ(parse_sim_update("min:n=4").weight(12, 32), 1.0);
+  for (const char* bad : {"min", "min:n=0", "min:n=2.5", "weight:n=3", "full:x=1", "sometimes", "", "scale",
+                          "scale:x=0", "scale:x=1.5", "scale:x=-0.5", "scale:x=nan", "scale:n=2"}) {
     EXPECT_THROW(parse_sim_update(bad), std::invalid_argument) << bad;
   }
   try {
     parse_sim_update("sometimes");
     FAIL();
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("expected full, min:n=N or weight"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("expected full, min:n=N, weight or scale:x=F"), std::string::npos) << e.what();
   }
   EXPECT_THROW(RolloutOptions().sim_update("min:n=-1").validate(), std::invalid_argument);
   EXPECT_THROW(RolloutOptions().termination("oracle").validate(), std::invalid_argument);

@@ -110,7 +110,7 @@ def main():
         expect_bad("paper_cartpole --sim-update min", [paper, "--sim-update", "min", "--out", "r"] + small,
                    r"sim update 'min'.*n", tmp, out="r")
         expect_bad("compare_agents --sim-update sometimes", [compare, "--sim-update", "sometimes", "--out", "r"] + small,
-                   r"expected full, min:n=N or weight", tmp, out="r")
+                   r"expected full, min:n=N, weight or scale:x=F", tmp, out="r")
         expect_bad("paper_cartpole --rollout-termination oracle", [paper, "--rollout-termination", "oracle", "--out", "r"] + small,
                    r"--rollout-termination", tmp, out="r")
         expect_bad("paper_cartpole --terminal-aware-q maybe", [paper, "--terminal-aware-q", "maybe", "--out", "r"] + small,
