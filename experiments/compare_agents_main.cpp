@@ -57,10 +57,7 @@ int compare_agents_main(int argc, char** argv) {
   try {
     configure_logging(log_level);
     configure_threads(1);
-    {
-      const ComputeBackends b = compute_backends();
-      spdlog::info("compute: kernels {}, libtorch {}, OpenBLAS {}", b.kernels, b.torch, b.blas);
-    }
+    spdlog::info("compute: {}", to_string(compute_backends()));
     af.resolve(app);
     af.novelty_reference = loop_flags.novelty_reference;
     const std::string& agent = af.agent;

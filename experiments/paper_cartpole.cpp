@@ -62,10 +62,7 @@ int main(int argc, char** argv) {
   try {
     ar::configure_logging(log_level);
     ar::configure_threads(1);
-    {
-      const ar::ComputeBackends b = ar::compute_backends();
-      spdlog::info("compute: kernels {}, libtorch {}, OpenBLAS {}", b.kernels, b.torch, b.blas);
-    }
+    spdlog::info("compute: {}", ar::to_string(ar::compute_backends()));
     sw.resolve(app);
     sw.apply(c, rf);
     rf.novelty_reference = loop_flags.novelty_reference;

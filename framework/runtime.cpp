@@ -146,6 +146,10 @@ ComputeBackends compute_backends() {
   return b;
 }
 
+std::string to_string(const ComputeBackends& b) {
+  return "kernels " + b.kernels + ", libtorch " + b.torch + ", OpenBLAS " + b.blas;
+}
+
 void configure_logging(const std::string& level) {
   const spdlog::level::level_enum l = spdlog::level::from_str(level);
   if (l == spdlog::level::off && level != "off") {

@@ -43,6 +43,8 @@ struct ComputeBackends {
 
 /// The levels in use now; call after configure_threads() (which applies AR_KERNEL_ISA).
 ComputeBackends compute_backends();
+/// "kernels avx2, libtorch AVX2, OpenBLAS Haswell": the line the mains log at info level.
+std::string to_string(const ComputeBackends& b);
 
 /// Sets spdlog's default logger level ("trace", "debug", "info", "warn", "error", "off") and
 /// the pattern used by all mains. Throws std::invalid_argument on an unknown level.
