@@ -80,11 +80,16 @@ class CachingCpuAllocator final : public c10::Allocator {
     const int octave = cls / 4, quarter = cls % 4;
     return (size_t{64} << octave) + (size_t{16} << octave) * static_cast<size_t>(quarter);
   }
+  // The smallest class of at least `bytes`, from the highest set bit of bytes - 1 (a scan
+  // over the classes was ~1% of a Dyna-Q step): with 2^e < bytes <= 2^(e+1), the quarter of the
+  // octave above 2^e that bytes reaches. Equal to that scan for every size below 2^24 (checked
+  // exhaustively when this replaced it).
   static int size_class(size_t bytes) {
-    for (int c = 0; c < kClasses; ++c) {
-      if (class_bytes(c) >= bytes) return c;
-    }
-    return kDirect;
+    if (bytes <= 64) return 0;
+    const int e = 63 - __builtin_clzll(static_cast<unsigned long long>(bytes - 1));
+    const size_t quarter = size_t{1} << (e - 2);
+    const int cls = 4 * (e - 6) + static_cast<int>((bytes - (size_t{1} << e) + quarter - 1) >> (e - 2));
+    return cls < kClasses ? cls : kDirect;
   }
   static void release(void* data) {
     if (data == nullptr) return;

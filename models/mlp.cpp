@@ -1,15 +1,20 @@
 #include "models/mlp.h"
 
+#include "models/kernels/blas.h"
 #include "models/kernels/dense.h"
+#include "models/kernels/elementwise.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
+#include "models/kernels/optim.h"
 #include "models/kernels/small_mlp.h"
+#include "models/training.h"
 
 #include <torch/torch.h>
 
 #include <ATen/CPUGeneratorImpl.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <mutex>
 #include <sstream>
@@ -244,13 +249,13 @@ torch::Tensor MlpImpl::forward(const torch::Tensor& x) const {
   return run(x, nullptr);
 }
 
-torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& gen) {
+namespace {
+
+// Fills out[0, n) with an inverted-dropout mask drawn from `gen` (dropout_mask's draws).
+void fill_dropout_mask(float* out, int64_t n, double keep, at::Generator& gen) {
   if (!(keep > 0.0 && keep <= 1.0)) {
     throw std::invalid_argument("dropout_mask: keep = " + std::to_string(keep) + " is invalid; expected (0, 1]");
   }
-  torch::Tensor m = torch::empty(shape);
-  float* out = m.data_ptr<float>();
-  const int64_t n = m.numel();
   const auto scale = static_cast<float>(1.0 / keep);
   // One 32-bit draw per unit, kept when below keep * 2^32: Bernoulli(keep) to within 2^-32.
   // torch's bernoulli_(p) spent ~9% of a V-learning step drawing these masks, and one call of
@@ -276,6 +281,16 @@ torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& ge
     out[i + 1] = (r >> 32) < threshold ? scale : 0.0f;
   }
   if (i < n) out[i] = (next() & 0xffffffffULL) < threshold ? scale : 0.0f;
+}
+
+}  // namespace
+
+torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& gen) {
+  if (!(keep > 0.0 && keep <= 1.0)) {
+    throw std::invalid_argument("dropout_mask: keep = " + std::to_string(keep) + " is invalid; expected (0, 1]");
+  }
+  torch::Tensor m = torch::empty(shape);
+  fill_dropout_mask(m.data_ptr<float>(), m.numel(), keep, gen);
   return m;
 }
 
@@ -315,7 +330,10 @@ double MlpImpl::selected_mse_backward(const torch::Tensor& x, const torch::Tenso
     throw std::invalid_argument(os.str());
   }
   if (columns.numel() > 0) {
-    const int64_t lo = columns.min().item<int64_t>(), hi = columns.max().item<int64_t>();
+    const torch::Tensor c = columns.contiguous();
+    const int64_t* cp = c.data_ptr<int64_t>();
+    const auto [lo_it, hi_it] = std::minmax_element(cp, cp + c.numel());
+    const int64_t lo = *lo_it, hi = *hi_it;
     if (lo < 0 || hi >= options_.out()) {
       throw std::invalid_argument("Mlp::selected_mse_backward: column " + std::to_string(lo < 0 ? lo : hi) +
                                   " is invalid; expected one in [0, " + std::to_string(options_.out()) + ")");
@@ -330,6 +348,8 @@ double MlpImpl::backward_mse(const torch::Tensor& x, const torch::Tensor& target
   const int64_t n = x.size(0);
   const size_t hidden = weights_.size() - 1;
   count_flops(n, /*with_backward=*/true);
+  double host_loss = 0.0;
+  if (host_backward_mse(x, target, columns, gen, host_loss)) return host_loss;
   // The same draws, in the same order, as forward_sampled.
   std::vector<torch::Tensor> masks;
   if (options_.dropout() > 0.0) {
@@ -396,6 +416,8 @@ torch::Tensor MlpImpl::backward_from(const torch::Tensor& x, const torch::Tensor
   torch::NoGradGuard no_grad;
   const size_t hidden = weights_.size() - 1;
   count_flops(x.size(0), /*with_backward=*/true);
+  torch::Tensor host_dx;
+  if (host_backward_from(x, grad_out, params, input_grad, host_dx)) return host_dx;
   std::vector<torch::Tensor> h(hidden + 1), act(hidden);
   h[0] = x;
   for (size_t l = 0; l < hidden; ++l) {
@@ -403,6 +425,213 @@ torch::Tensor MlpImpl::backward_from(const torch::Tensor& x, const torch::Tensor
     h[l + 1] = act[l];
   }
   return backprop(h, act, {}, grad_out.to(torch::kFloat32), params, input_grad);
+}
+
+// ---- The training passes in host loops and BLAS calls ------------------------------------------
+//
+// Each step below is the torch op of the path above it with the same arithmetic: the products
+// through the BLAS sgemm_ libtorch calls, with the arguments its addmm and mm pass; the bias
+// sums in libtorch's order (kernels::column_sum, or torch itself for widths that function does
+// not take); tanh's derivative rounded as libtorch's kernels round it; every other step one
+// rounded product or sum per element. Test Mlp.HostTrainingPassEqualsTorchOps.
+
+namespace {
+
+std::atomic<bool> g_host_training{true};
+
+// A float32 tensor of CPU memory that the host pass can read as a dense row-major array.
+bool host_readable(const torch::Tensor& t) {
+  return t.defined() && t.device().is_cpu() && t.scalar_type() == torch::kFloat32 && t.is_contiguous();
+}
+
+// z [n, out] = h [n, in] w^T + b, as torch::addmm(b, h, w.t()) computes it: b copied into every
+// row, then sgemm with beta 1 on the row-major result read as column-major [out, n].
+void host_addmm(const float* h, int64_t n, const torch::Tensor& w, const torch::Tensor& b, float* z) {
+  const int64_t out = w.size(0), in = w.size(1);
+  const float* bp = b.data_ptr<float>();
+  for (int64_t r = 0; r < n; ++r) std::copy(bp, bp + out, z + r * out);
+  kernels::sgemm('t', 'n', out, n, in, w.data_ptr<float>(), in, h, in, 1.0f, z, out);
+}
+
+// p.grad() += g, as backprop's accumulate does (g becomes the grad when none is defined).
+void add_to_grad(const torch::Tensor& p, const float* g) {
+  torch::Tensor& grad = const_cast<torch::Tensor&>(p).mutable_grad();
+  const int64_t n = p.numel();
+  if (!grad.defined()) {
+    grad = torch::empty(p.sizes());
+    std::copy(g, g + n, grad.data_ptr<float>());
+  } else if (host_readable(grad)) {
+    float* d = grad.data_ptr<float>();
+    for (int64_t i = 0; i < n; ++i) d[i] = d[i] + g[i];
+  } else {
+    grad.add_(torch::from_blob(const_cast<float*>(g), p.sizes()));
+  }
+}
+
+}  // namespace
+
+void MlpImpl::set_host_training(bool on) { g_host_training.store(on); }
+bool MlpImpl::host_training() { return g_host_training.load() && kernels::blas_available(); }
+
+struct MlpImpl::HostPass {
+  int64_t n = 0;
+  const float* x = nullptr;              // [n, in]
+  std::vector<std::vector<float>> mask;  // per hidden layer [n, hidden]; empty without dropout
+  std::vector<std::vector<float>> act;   // tanh output of hidden layer l, [n, width]
+  std::vector<std::vector<float>> h;     // h[l] = act[l - 1] * mask[l - 1] (l >= 1, with dropout)
+  std::vector<float> out;                // [n, out]
+  // The input of linear layer l.
+  const float* input(size_t l) const {
+    if (l == 0) return x;
+    return mask.empty() ? act[l - 1].data() : h[l].data();
+  }
+};
+
+bool MlpImpl::host_takes(const torch::Tensor& x) const {
+  if (!host_training() || x.dim() != 2 || x.size(0) < 1 || !x.device().is_cpu()) return false;
+  for (size_t i = 0; i < weights_.size(); ++i) {
+    if (!host_readable(weights_[i]) || !host_readable(biases_[i])) return false;
+  }
+  return true;
+}
+
+void MlpImpl::host_forward(HostPass& pass, bool dense_hidden) const {
+  const size_t hidden = weights_.size() - 1;
+  const int64_t n = pass.n;
+  pass.act.resize(hidden);
+  if (!pass.mask.empty()) pass.h.resize(hidden + 1);
+  for (size_t l = 0; l < hidden; ++l) {
+    const int64_t out = weights_[l].size(0), in = weights_[l].size(1);
+    std::vector<float>& z = pass.act[l];
+    z.resize(static_cast<size_t>(n * out));
+    // backward_mse's layer 1 goes through the dense kernel where it takes the width.
+    const bool dense = dense_hidden && l == 1 && kernels::dense_affine_takes(out);
+    if (dense) {
+      kernels::dense_affine(pass.input(l), n, in, transposed_hidden_weight().data_ptr<float>(),
+                            biases_[l].data_ptr<float>(), out, z.data());
+    } else {
+      host_addmm(pass.input(l), n, weights_[l], biases_[l], z.data());
+    }
+    kernels::fast_tanh(z.data(), z.data(), n * out);
+    if (!pass.mask.empty()) {
+      std::vector<float>& hl = pass.h[l + 1];
+      const std::vector<float>& m = pass.mask[l];
+      hl.resize(z.size());
+      for (size_t i = 0; i < z.size(); ++i) hl[i] = z[i] * m[i];
+    }
+  }
+  pass.out.resize(static_cast<size_t>(n * weights_[hidden].size(0)));
+  host_addmm(pass.input(hidden), n, weights_[hidden], biases_[hidden], pass.out.data());
+}
+
+void MlpImpl::host_backprop(const HostPass& pass, std::vector<float> dz, bool params, float* dx) {
+  const bool fused = torch_kernels_fuse_multiply_add();
+  const int64_t n = pass.n;
+  std::vector<float> dw, db, dh, dzt;
+  for (size_t l = weights_.size(); l-- > 0;) {
+    const int64_t out = weights_[l].size(0), in = weights_[l].size(1);
+    const float* hl = pass.input(l);
+    const bool fast = kernels::dense_affine_takes(in);
+    if (params) {
+      dw.resize(static_cast<size_t>(out * in));
+      if (fast) {
+        // fast_affine(dz.t().contiguous(), h[l]).
+        dzt.resize(dz.size());
+        for (int64_t r = 0; r < n; ++r) {
+          for (int64_t c = 0; c < out; ++c) dzt[static_cast<size_t>(c * n + r)] = dz[static_cast<size_t>(r * out + c)];
+        }
+        kernels::dense_affine(dzt.data(), out, n, hl, nullptr, in, dw.data());
+      } else {
+        // dz.t().mm(h[l]): the row-major [out, in] result read as column-major [in, out] is
+        // h (column-major [in, n]) times dz^T.
+        kernels::sgemm('n', 't', in, out, n, hl, in, dz.data(), out, 0.0f, dw.data(), in);
+      }
+      add_to_grad(weights_[l], dw.data());
+      if (kernels::column_sum_takes(n, out)) {
+        db.resize(static_cast<size_t>(out));
+        kernels::column_sum(dz.data(), n, out, db.data());
+        add_to_grad(biases_[l], db.data());
+      } else {
+        const torch::Tensor sum = torch::from_blob(dz.data(), {n, out}).sum(0);
+        add_to_grad(biases_[l], sum.data_ptr<float>());
+      }
+    }
+    if (l == 0 && dx == nullptr) break;
+    float* dst = dx;
+    if (l > 0) {
+      dh.resize(static_cast<size_t>(n * in));
+      dst = dh.data();
+    }
+    // dz.mm(w): column-major [in, n] = w (col-major [in, out]) times dz (col-major [out, n]).
+    if (!(fast && kernels::dense_affine(dz.data(), n, out, weights_[l].data_ptr<float>(), nullptr, in, dst))) {
+      kernels::sgemm('n', 'n', in, n, out, weights_[l].data_ptr<float>(), in, dz.data(), out, 0.0f, dst, in);
+    }
+    if (l == 0) break;
+    if (!pass.mask.empty()) {
+      const std::vector<float>& m = pass.mask[l - 1];
+      for (size_t i = 0; i < dh.size(); ++i) dh[i] = dh[i] * m[i];
+    }
+    dz.resize(dh.size());
+    kernels::tanh_backward(dz.data(), dh.data(), pass.act[l - 1].data(), n * in, fused);
+  }
+}
+
+bool MlpImpl::host_backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns,
+                                at::Generator& gen, double& loss) {
+  if (!host_takes(x) || target.scalar_type() != torch::kFloat32 || !target.device().is_cpu()) return false;
+  const torch::Tensor xc = x.contiguous(), tc = target.contiguous();
+  const torch::Tensor cc = columns.defined() ? columns.contiguous() : torch::Tensor();
+  HostPass pass;
+  pass.n = xc.size(0);
+  pass.x = xc.data_ptr<float>();
+  const int64_t n = pass.n, width = options_.hidden(), out = options_.out();
+  // The same draws, in the same order, as forward_sampled.
+  if (options_.dropout() > 0.0) {
+    pass.mask.resize(weights_.size() - 1);
+    for (std::vector<float>& m : pass.mask) {
+      m.resize(static_cast<size_t>(n * width));
+      fill_dropout_mask(m.data(), n * width, 1.0 - options_.dropout(), gen);
+    }
+  }
+  host_forward(pass, /*dense_hidden=*/true);
+  const float* t = tc.data_ptr<float>();
+  std::vector<float> diff(static_cast<size_t>(cc.defined() ? n : n * out));
+  if (cc.defined()) {
+    const int64_t* col = cc.data_ptr<int64_t>();
+    for (int64_t r = 0; r < n; ++r) diff[static_cast<size_t>(r)] = pass.out[static_cast<size_t>(r * out + col[r])] - t[r];
+  } else {
+    for (size_t i = 0; i < diff.size(); ++i) diff[i] = pass.out[i] - t[i];
+  }
+  // The loss's reduction stays torch's own (its summation order is not reproduced here).
+  const std::vector<int64_t> shape = cc.defined() ? std::vector<int64_t>{n} : std::vector<int64_t>{n, out};
+  loss = torch::from_blob(diff.data(), shape).square().mean().item<double>();
+  // d loss / d output, 2 (y - t) / numel, the scalar rounded to float as torch's mul does.
+  const auto scale = static_cast<float>(2.0 / static_cast<double>(diff.size()));
+  std::vector<float> dz(static_cast<size_t>(n * out), 0.0f);
+  if (cc.defined()) {
+    const int64_t* col = cc.data_ptr<int64_t>();
+    for (int64_t r = 0; r < n; ++r) dz[static_cast<size_t>(r * out + col[r])] = diff[static_cast<size_t>(r)] * scale;
+  } else {
+    for (size_t i = 0; i < dz.size(); ++i) dz[i] = diff[i] * scale;
+  }
+  host_backprop(pass, std::move(dz), /*params=*/true, nullptr);
+  return true;
+}
+
+bool MlpImpl::host_backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad,
+                                 torch::Tensor& dx) {
+  if (!host_takes(x) || !grad_out.device().is_cpu()) return false;
+  const torch::Tensor xc = x.contiguous(), g = grad_out.to(torch::kFloat32).contiguous();
+  HostPass pass;
+  pass.n = xc.size(0);
+  pass.x = xc.data_ptr<float>();
+  host_forward(pass, /*dense_hidden=*/false);
+  const float* gp = g.data_ptr<float>();
+  std::vector<float> dz(gp, gp + g.numel());
+  if (input_grad) dx = torch::empty({pass.n, options_.in()});
+  host_backprop(pass, std::move(dz), params, input_grad ? dx.data_ptr<float>() : nullptr);
+  if (!input_grad) dx = torch::Tensor();
+  return true;
 }
 
 DropoutMasks MlpImpl::sample_masks(int64_t particles, at::Generator& gen) const {

@@ -104,6 +104,13 @@ class MlpImpl : public torch::nn::Module {
   /// it returns dL/dx [N, in] (else an undefined tensor). x [N, in]. Equals autograd's to float
   /// rounding (test Mlp.BackwardFromEqualsAutograd). Throws std::invalid_argument on other shapes.
   torch::Tensor backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad);
+  /// Whether the three training passes above run as host loops and direct calls of the BLAS
+  /// sgemm_ that libtorch links (the default; kernels/blas.h) or as torch ops. Both give the
+  /// same bits (test Mlp.HostTrainingPassEqualsTorchOps); the host path skips ~50 dispatched
+  /// ops per pass. Process-wide; for that test and for benchmarks.
+  static void set_host_training(bool on);
+  /// Whether the host path is on and the process has a BLAS sgemm_.
+  static bool host_training();
   /// Samples masks for K particles from `gen` (see DropoutMasks).
   DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
 
@@ -131,6 +138,17 @@ class MlpImpl : public torch::nn::Module {
                          const std::vector<torch::Tensor>& masks, torch::Tensor dz, bool params, bool input_grad);
   // mse_backward's body: `columns` undefined for every output, else the selected one per row.
   double backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns, at::Generator& gen);
+
+  // The host path of the training passes (mlp.cpp): false when it does not take the inputs,
+  // and the caller runs the torch ops.
+  struct HostPass;
+  bool host_takes(const torch::Tensor& x) const;
+  void host_forward(HostPass& pass, bool dense_hidden) const;
+  void host_backprop(const HostPass& pass, std::vector<float> dz, bool params, float* dx);
+  bool host_backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns,
+                         at::Generator& gen, double& loss);
+  bool host_backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad,
+                          torch::Tensor& dx);
 
   // weight(1) transposed for the MC-dropout kernel, recomputed when the weight changes. Not
   // safe for concurrent forward passes on one Mlp (neither is anything else in a torch Module).

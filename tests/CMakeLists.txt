@@ -10,7 +10,7 @@ ar_add_test(envs_tests
   SOURCES envs/cartpole_test.cpp envs/classic_test.cpp envs/replay_input_test.cpp envs/termination_test.cpp
   LIBS ar::envs)
 ar_add_test(models_tests
-  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/state_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp models/kernels/dense_test.cpp models/kernels/isa_test.cpp
+  SOURCES models/mlp_test.cpp models/models_test.cpp models/training_test.cpp models/state_test.cpp models/kernels/fast_tanh_test.cpp models/kernels/mc_head_test.cpp models/kernels/small_mlp_test.cpp models/kernels/dense_test.cpp models/kernels/isa_test.cpp models/kernels/blas_test.cpp
   LIBS ar::models ar::framework)
 # The whole models suite again with the kernels capped at their generic and AVX2 builds
 # (AR_KERNEL_ISA, models/kernels/isa.h): the paths a CPU without AVX-512 or AVX2 takes.

@@ -41,5 +41,7 @@ void adam_step_plain(float* param, float* exp_avg, float* exp_avg_sq, const floa
                      const AdamScalars& s);
 void soft_update_fma(float* target, const float* source, int64_t n, float keep, float tau);
 void soft_update_plain(float* target, const float* source, int64_t n, float keep, float tau);
+void tanh_backward_fma(float* dz, const float* dh, const float* act, int64_t n);
+void tanh_backward_plain(float* dz, const float* dh, const float* act, int64_t n);
 
 }  // namespace ar::kernels

@@ -108,6 +108,11 @@ void soft_update(float* target, const float* source, int64_t n, float keep, floa
   (fused ? soft_update_fma : soft_update_plain)(target, source, n, keep, tau);
 }
 
+void tanh_backward(float* dz, const float* dh, const float* act, int64_t n, bool fused) {
+  require_fma(fused, "kernels::tanh_backward");
+  (fused ? tanh_backward_fma : tanh_backward_plain)(dz, dh, act, n);
+}
+
 const char* fast_tanh_isa() { return cpu_has_avx2_fma() ? "avx2" : "generic"; }
 
 }  // namespace ar::kernels

@@ -25,4 +25,14 @@ void normalize_concat(const Columns* parts, int64_t n_parts, int64_t rows, const
 void denormalize_add(const float* x, int64_t rows, int64_t d, const float* sd, const float* mean, const float* base,
                      float* out);
 
+/// Whether column_sum reproduces torch's x.sum(0) for a dense [rows, cols] float32 array:
+/// cols a positive multiple of 32 (libtorch sums those 32 columns at a time, each column in the
+/// order below) and 1 <= rows < 4096. Other shapes: use torch.
+bool column_sum_takes(int64_t rows, int64_t cols);
+
+/// out[c] = sum over r of x[r, c], in libtorch's cascade order (a running sum of blocks of 16
+/// rows, carried into a sum of blocks of 256, and so on), bit for bit x.sum(0) where
+/// column_sum_takes(rows, cols). Throws std::invalid_argument elsewhere.
+void column_sum(const float* x, int64_t rows, int64_t cols, float* out);
+
 }  // namespace ar::kernels

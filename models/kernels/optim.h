@@ -32,4 +32,9 @@ void adam_step(float* param, float* exp_avg, float* exp_avg_sq, const float* gra
 /// bit for bit target.mul_(1 - tau).add_(source, tau).
 void soft_update(float* target, const float* source, int64_t n, float keep, float tau, bool fused);
 
+/// dz = dh * (1 - act * act) over n elements (tanh's derivative from its output), bit for bit
+/// torch::tanh_backward(dh, act): its AVX2/AVX-512 kernels fuse 1 - act * act into one
+/// multiply-add, its default kernels do not. dz may alias dh.
+void tanh_backward(float* dz, const float* dh, const float* act, int64_t n, bool fused);
+
 }  // namespace ar::kernels

@@ -10,4 +10,5 @@ void adam_step_fma(float* param, float* exp_avg, float* exp_avg_sq, const float*
 void soft_update_fma(float* target, const float* source, int64_t n, float keep, float tau) {
   soft_update_impl(target, source, n, keep, tau);
 }
+void tanh_backward_fma(float* dz, const float* dh, const float* act, int64_t n) { tanh_backward_impl(dz, dh, act, n); }
 }  // namespace ar::kernels

@@ -32,6 +32,10 @@ inline void adam_impl(float* __restrict p, float* __restrict m, float* __restric
   }
 }
 
+inline void tanh_backward_impl(float* dz, const float* dh, const float* __restrict act, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) dz[i] = dh[i] * AR_MADD(-act[i], act[i], 1.0f);
+}
+
 inline void soft_update_impl(float* __restrict t, const float* __restrict s, int64_t n, float keep, float tau) {
   for (int64_t i = 0; i < n; ++i) t[i] = AR_MADD(s[i], tau, t[i] * keep);
 }

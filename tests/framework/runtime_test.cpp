@@ -35,6 +35,28 @@ TEST(CachingAllocator, AFreedBlockServesTheNextRequestOfItsClass) {
   EXPECT_LT(after.cached_bytes, before.cached_bytes);
 }
 
+TEST(CachingAllocator, ClassesEndExactlyAtTheirSizes) {
+  AR_SKIP_UNDER_ASAN();
+  // The class of 5120 bytes holds requests of 4096 + 64 header + 4 .. 5120 bytes: 1025 to 1264
+  // floats. A block freed from the top of the class serves the bottom, and one float more
+  // than the top needs the next class (6144 bytes).
+  const void* top = nullptr;
+  {
+    const torch::Tensor t = torch::empty({1264});
+    top = t.data_ptr();
+  }
+  {
+    const torch::Tensor bottom = torch::empty({1025});
+    EXPECT_EQ(bottom.data_ptr(), top);
+  }
+  const CpuAllocatorStats before = cpu_allocator_stats();
+  const torch::Tensor above = torch::empty({1265});
+  EXPECT_NE(above.data_ptr(), top);
+  const torch::Tensor again = torch::empty({1264});
+  EXPECT_EQ(again.data_ptr(), top);
+  EXPECT_EQ(cpu_allocator_stats().allocations, before.allocations + 2);
+}
+
 TEST(CachingAllocator, EverySizeHoldsItsValuesAlignedIncludingBlocksPastTheClasses) {
   AR_SKIP_UNDER_ASAN();
   for (const int64_t n : {int64_t{0}, int64_t{1}, int64_t{15}, int64_t{16}, int64_t{17}, int64_t{1000}, int64_t{1} << 20,

@@ -6,8 +6,12 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <ATen/CPUGeneratorImpl.h>
+
 #include <cmath>
 #include <functional>
+#include <string>
+#include <vector>
 
 namespace ar {
 namespace {
@@ -419,6 +423,63 @@ TEST(Mlp, BackwardFromEqualsAutograd) {
       EXPECT_THROW(a->backward_from(x, g.narrow(1, 0, 1), true, false), std::invalid_argument);
     }
   }
+}
+
+// The host path of the training passes against their torch ops, bit for bit: every gradient,
+// the loss, the input gradient and the generator's state after the draws. The widths are the
+// agents' (f 8, Q and critics 64, V 256: the dense kernel where the CPU has AVX-512) and odd
+// ones, with row counts that leave BLAS edge blocks and a tail after libtorch's vector loops.
+TEST(Mlp, HostTrainingPassEqualsTorchOps) {
+  ASSERT_TRUE(MlpImpl::host_training());
+  struct Net {
+    int64_t in, width, layers, out;
+    double p;
+  };
+  const std::vector<Net> nets = {{5, 8, 2, 4, 0.05}, {4, 64, 2, 2, 0.05}, {6, 256, 2, 1, 0.05}, {3, 64, 2, 1, 0.0},
+                                 {7, 12, 1, 3, 0.1},  {5, 32, 3, 6, 0.1},  {9, 80, 2, 8, 0.0}};
+  int compared = 0;
+  for (const Net& net : nets) {
+    for (int64_t n : {1, 2, 3, 17, 32, 64, 101}) {
+      const std::string at = "in " + std::to_string(net.in) + " width " + std::to_string(net.width) + " layers " +
+                             std::to_string(net.layers) + " out " + std::to_string(net.out) + " n " + std::to_string(n);
+      const MlpOptions o = MlpOptions(net.in, net.out).hidden(net.width).hidden_layers(net.layers).dropout(net.p);
+      at::Generator gx = make_generator(20 + n);
+      const torch::Tensor x = torch::randn({n, net.in}, gx), y = torch::randn({n, net.out}, gx);
+      const torch::Tensor yc = torch::randn({n}, gx), cols = torch::randint(net.out, {n}, gx, torch::kLong);
+      const torch::Tensor grad_out = torch::randn({n, net.out}, gx);
+      std::vector<double> losses[2];
+      std::vector<torch::Tensor> grads[2], dxs[2];
+      uint64_t after[2] = {0, 0};
+      for (int host = 0; host < 2; ++host) {
+        MlpImpl::set_host_training(host == 1);
+        Mlp m = make_mlp(o, 9);
+        at::Generator g = make_generator(11);
+        // Twice each: later passes add to the gradients of the earlier ones.
+        for (int rep = 0; rep < 2; ++rep) {
+          losses[host].push_back(m->mse_backward(x, y, g));
+          losses[host].push_back(m->selected_mse_backward(x, cols, yc, g));
+          dxs[host].push_back(m->backward_from(x, grad_out, /*params=*/true, /*input_grad=*/rep == 1));
+        }
+        for (size_t i = 0; i < m->num_linear_layers(); ++i) {
+          grads[host].push_back(m->weight(i).grad().clone());
+          grads[host].push_back(m->bias(i).grad().clone());
+        }
+        after[host] = at::check_generator<at::CPUGeneratorImpl>(g)->random64();
+      }
+      MlpImpl::set_host_training(true);
+      ASSERT_EQ(losses[0].size(), losses[1].size());
+      for (size_t i = 0; i < losses[0].size(); ++i) EXPECT_EQ(losses[0][i], losses[1][i]) << at << " loss " << i;
+      for (size_t i = 0; i < grads[0].size(); ++i) {
+        EXPECT_TRUE(torch::equal(grads[0][i], grads[1][i])) << at << " gradient " << i;
+        ++compared;
+      }
+      EXPECT_FALSE(dxs[1][0].defined()) << at;
+      ASSERT_TRUE(dxs[1][1].defined()) << at;
+      EXPECT_TRUE(torch::equal(dxs[0][1], dxs[1][1])) << at << " input gradient";
+      EXPECT_EQ(after[0], after[1]) << at << " generator state";
+    }
+  }
+  EXPECT_GT(compared, 100);
 }
 
 TEST(Mlp, FreshMasksDifferBetweenRows) {
