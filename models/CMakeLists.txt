@@ -17,7 +17,8 @@ add_library(ar_models STATIC
   kernels/optim_fma.cpp
   kernels/optim_plain.cpp
   kernels/elementwise.cpp
-  kernels/blas.cpp)
+  kernels/blas.cpp
+  kernels/dropout.cpp)
 add_library(ar::models ALIAS ar_models)
 target_include_directories(ar_models PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/adaptive_rollout>)
 set_target_properties(ar_models PROPERTIES EXPORT_NAME models)
@@ -30,7 +31,7 @@ ar_use_torch_pch(ar_models)
 # builds that dispatch.cpp picks at run time when the CPU has them.
 set(AR_KERNEL_SOURCES kernels/dispatch.cpp kernels/tanh_avx2.cpp kernels/tanh_generic.cpp kernels/mc_head_avx2.cpp
   kernels/mc_head_generic.cpp kernels/mc_head_avx512.cpp kernels/dense_avx512.cpp kernels/small_mlp_avx2.cpp kernels/small_mlp_generic.cpp
-  kernels/optim_fma.cpp kernels/optim_plain.cpp kernels/elementwise.cpp kernels/blas.cpp)
+  kernels/optim_fma.cpp kernels/optim_plain.cpp kernels/elementwise.cpp kernels/blas.cpp kernels/dropout.cpp)
 set_source_files_properties(${AR_KERNEL_SOURCES} PROPERTIES SKIP_PRECOMPILE_HEADERS ON COMPILE_OPTIONS "-O3;-fno-trapping-math;-fno-loop-unroll-and-jam;-Wno-psabi")
 set_property(SOURCE kernels/tanh_avx2.cpp kernels/mc_head_avx2.cpp kernels/small_mlp_avx2.cpp APPEND PROPERTY COMPILE_OPTIONS "-mavx2;-mfma")
 # The optimizer and normalizer kernels round exactly as libtorch's ops: no contraction but the

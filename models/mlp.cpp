@@ -2,6 +2,7 @@
 
 #include "models/kernels/blas.h"
 #include "models/kernels/dense.h"
+#include "models/kernels/dropout.h"
 #include "models/kernels/elementwise.h"
 #include "models/kernels/fast_tanh.h"
 #include "models/kernels/mc_head.h"
@@ -228,6 +229,11 @@ torch::Tensor MlpImpl::run(const torch::Tensor& x, const std::vector<torch::Tens
     torch::Tensor y = run_small(x, masks);
     if (y.defined()) return y;
   }
+  // Wider nets without autograd: the same products through BLAS directly, bit for bit.
+  if (!torch::GradMode::is_enabled()) {
+    torch::Tensor y = run_host(x, masks);
+    if (y.defined()) return y;
+  }
   torch::Tensor h = x;
   const size_t last = weights_.size() - 1;
   for (size_t i = 0; i < last; ++i) {
@@ -259,8 +265,9 @@ void fill_dropout_mask(float* out, int64_t n, double keep, at::Generator& gen) {
   const auto scale = static_cast<float>(1.0 / keep);
   // One 32-bit draw per unit, kept when below keep * 2^32: Bernoulli(keep) to within 2^-32.
   // torch's bernoulli_(p) spent ~9% of a V-learning step drawing these masks, and one call of
-  // the generator per unit still ~4 ns: the draws come from a SplitMix64 stream (two per
-  // output) seeded by one 64-bit draw of `gen`, so every mask is still fixed by `gen`'s state.
+  // the generator per unit still ~4 ns: the draws come from a SplitMix64 stream (two draws per
+  // hash, kernels/dropout.h) seeded by one 64-bit draw of `gen`, so every mask is still fixed
+  // by `gen`'s state.
   const auto threshold = static_cast<uint64_t>(std::llround(keep * 4294967296.0));
   uint64_t state = 0;
   {
@@ -268,19 +275,7 @@ void fill_dropout_mask(float* out, int64_t n, double keep, at::Generator& gen) {
     std::lock_guard<std::mutex> lock(gen.mutex());
     state = impl->random64();
   }
-  const auto next = [&state] {
-    uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  };
-  int64_t i = 0;
-  for (; i + 2 <= n; i += 2) {
-    const uint64_t r = next();
-    out[i] = (r & 0xffffffffULL) < threshold ? scale : 0.0f;
-    out[i + 1] = (r >> 32) < threshold ? scale : 0.0f;
-  }
-  if (i < n) out[i] = (next() & 0xffffffffULL) < threshold ? scale : 0.0f;
+  kernels::dropout_fill(out, n, state, threshold, scale);
 }
 
 }  // namespace
@@ -576,6 +571,78 @@ void MlpImpl::host_backprop(const HostPass& pass, std::vector<float> dz, bool pa
   }
 }
 
+torch::Tensor MlpImpl::run_host(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
+  if (!host_training() || !x.device().is_cpu() || x.scalar_type() != torch::kFloat32 || x.numel() == 0) return {};
+  for (size_t i = 0; i < weights_.size(); ++i) {
+    if (!host_readable(weights_[i]) || !host_readable(biases_[i])) return {};
+  }
+  const int64_t in = options_.in(), width = options_.hidden();
+  // The layouts run() gives one addmm per layer: x [N, in], or x [K, B, in] contiguous (linear
+  // flattens it), or with per-particle masks [K, 1, hidden] an expanded x whose first layer
+  // runs once on x[0]; masks of the activations' own shape multiply row by row.
+  bool per_particle = false, shared = false;
+  int64_t k = 1, rows = 0;
+  torch::Tensor first;  // the rows layer 0 reads
+  const bool flat = x.dim() == 2 || (x.dim() == 3 && x.is_contiguous());
+  if (masks == nullptr) {
+    if (!flat) return {};
+    first = x.contiguous();
+    rows = first.numel() / in;
+  } else {
+    const torch::Tensor& m0 = masks->front();
+    if (x.dim() == 3 && m0.dim() == 3 && m0.size(0) == x.size(0) && m0.size(1) == 1) {
+      per_particle = true;
+      k = x.size(0);
+      rows = k * x.size(1);
+      shared = k > 1 && x.stride(0) == 0;
+      first = shared ? x[0] : x;
+      if (!first.is_contiguous()) return {};
+    } else {
+      std::vector<int64_t> want(x.sizes().begin(), x.sizes().end());
+      want.back() = width;
+      if (!flat || m0.sizes() != at::IntArrayRef(want)) return {};
+      first = x.contiguous();
+      rows = first.numel() / in;
+    }
+    for (const torch::Tensor& m : *masks) {
+      if (!host_readable(m) || m.sizes() != m0.sizes()) return {};
+    }
+  }
+  const size_t hidden = weights_.size() - 1;
+  std::vector<std::vector<float>> z(hidden), h(masks != nullptr ? hidden : 0);
+  const float* input = first.data_ptr<float>();
+  int64_t n = shared ? first.size(0) : rows;  // rows of the current layer's input
+  for (size_t l = 0; l < hidden; ++l) {
+    z[l].resize(static_cast<size_t>(n * width));
+    host_addmm(input, n, weights_[l], biases_[l], z[l].data());
+    kernels::fast_tanh(z[l].data(), z[l].data(), n * width);
+    input = z[l].data();
+    if (masks == nullptr) continue;
+    const float* m = (*masks)[l].data_ptr<float>();
+    std::vector<float>& hl = h[l];
+    hl.resize(static_cast<size_t>(rows * width));
+    if (per_particle) {
+      // Row (p, b) is particle p's: mask p, and the shared layer's row b.
+      const int64_t per = rows / k;
+      for (int64_t r = 0; r < rows; ++r) {
+        const float* src = z[l].data() + (n == rows ? r : r % per) * width;
+        const float* mk = m + (r / per) * width;
+        float* dst = hl.data() + r * width;
+        for (int64_t j = 0; j < width; ++j) dst[j] = src[j] * mk[j];
+      }
+    } else {
+      for (size_t i = 0; i < hl.size(); ++i) hl[i] = z[l][i] * m[i];
+    }
+    input = hl.data();
+    n = rows;
+  }
+  std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
+  shape.back() = options_.out();
+  torch::Tensor y = torch::empty(shape);
+  host_addmm(input, n, weights_[hidden], biases_[hidden], y.data_ptr<float>());
+  return y;
+}
+
 bool MlpImpl::host_backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns,
                                 at::Generator& gen, double& loss) {
   if (!host_takes(x) || target.scalar_type() != torch::kFloat32 || !target.device().is_cpu()) return false;
@@ -774,7 +841,15 @@ const torch::Tensor& MlpImpl::transposed_hidden_weight() const {
   // Adam updates the weight in place, which bumps its version counter.
   if (!w1t_.defined() || w1t_version_ != w1._version() || w1t_source_ != w1.data_ptr()) {
     torch::NoGradGuard no_grad;
-    w1t_ = w1.t().contiguous();
+    // Into the old buffer when nobody else holds it: one copy_ (libtorch's blocked transpose)
+    // instead of clone's allocation and copy, after every Adam step of V.
+    const bool reuse = w1t_.defined() && w1t_.use_count() == 1 && w1t_.storage().use_count() == 1 &&
+                       w1t_.sizes() == w1.t().sizes() && w1t_.dtype() == w1.dtype();
+    if (reuse) {
+      w1t_.copy_(w1.t());
+    } else {
+      w1t_ = w1.t().contiguous();
+    }
     w1t_version_ = w1._version();
     w1t_source_ = w1.data_ptr();
   }

@@ -104,10 +104,12 @@ class MlpImpl : public torch::nn::Module {
   /// it returns dL/dx [N, in] (else an undefined tensor). x [N, in]. Equals autograd's to float
   /// rounding (test Mlp.BackwardFromEqualsAutograd). Throws std::invalid_argument on other shapes.
   torch::Tensor backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad);
-  /// Whether the three training passes above run as host loops and direct calls of the BLAS
-  /// sgemm_ that libtorch links (the default; kernels/blas.h) or as torch ops. Both give the
-  /// same bits (test Mlp.HostTrainingPassEqualsTorchOps); the host path skips ~50 dispatched
-  /// ops per pass. Process-wide; for that test and for benchmarks.
+  /// Whether the three training passes above, and the passes without autograd of nets at least
+  /// kSparseDropoutMinWidth wide, run as host loops and direct calls of the BLAS sgemm_ that
+  /// libtorch links (the default; kernels/blas.h) or as torch ops. Both give the same bits
+  /// (tests Mlp.HostTrainingPassEqualsTorchOps, Mlp.HostForwardPassEqualsTorchOps); the host
+  /// path skips ~50 dispatched ops per training pass. Process-wide; for those tests and for
+  /// benchmarks.
   static void set_host_training(bool on);
   /// Whether the host path is on and the process has a BLAS sgemm_.
   static bool host_training();
@@ -132,6 +134,9 @@ class MlpImpl : public torch::nn::Module {
   torch::Tensor run(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
   // run() through kernels::small_mlp_forward (no autograd); undefined for a layout it does not take.
   torch::Tensor run_small(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
+  // run() as host loops and BLAS calls (no autograd), bit for bit its torch ops; undefined for a
+  // layout it does not take.
+  torch::Tensor run_host(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const;
   // The backward loop shared by the hand-written passes: from dz = dL/d(output) down through
   // the layers whose inputs are h (h[l + 1] = act[l] * mask[l]); returns dL/dx when input_grad.
   torch::Tensor backprop(const std::vector<torch::Tensor>& h, const std::vector<torch::Tensor>& act,

@@ -482,6 +482,47 @@ TEST(Mlp, HostTrainingPassEqualsTorchOps) {
   EXPECT_GT(compared, 100);
 }
 
+// The passes without autograd of nets at least kSparseDropoutMinWidth wide, host path against
+// torch ops, bit for bit: the deterministic pass on [N, in] and [K, B, in], per-particle masks
+// on an expanded (shared) input and on its copy, and fresh per-row masks.
+TEST(Mlp, HostForwardPassEqualsTorchOps) {
+  ASSERT_TRUE(MlpImpl::host_training());
+  torch::NoGradGuard no_grad;
+  int compared = 0;
+  for (int64_t width : {64, 80, 256}) {
+    for (int64_t layers : {1, 2, 3}) {
+      const MlpOptions o = MlpOptions(5, 3).hidden(width).hidden_layers(layers).dropout(0.1);
+      for (int64_t k : {1, 4}) {
+        for (int64_t b : {1, 7, 32}) {
+          const std::string at = "width " + std::to_string(width) + " layers " + std::to_string(layers) + " K " +
+                                 std::to_string(k) + " B " + std::to_string(b);
+          at::Generator gx = make_generator(30 + b);
+          const torch::Tensor s = torch::randn({b, 5}, gx), xk = torch::randn({k, b, 5}, gx);
+          const torch::Tensor shared = s.unsqueeze(0).expand({k, b, 5});
+          std::vector<torch::Tensor> out[2];
+          for (int host = 0; host < 2; ++host) {
+            MlpImpl::set_host_training(host == 1);
+            Mlp m = make_mlp(o, 9);
+            at::Generator g = make_generator(12);
+            const DropoutMasks masks = m->sample_masks(k, g);
+            out[host].push_back(m->forward(s));
+            out[host].push_back(m->forward(xk));
+            out[host].push_back(m->forward_masked(shared, masks));
+            out[host].push_back(m->forward_masked(shared.contiguous(), masks));
+            out[host].push_back(m->forward_sampled(xk, g));
+          }
+          MlpImpl::set_host_training(true);
+          for (size_t i = 0; i < out[0].size(); ++i) {
+            EXPECT_TRUE(torch::equal(out[0][i], out[1][i])) << at << " pass " << i;
+            ++compared;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(compared, 3 * 3 * 2 * 3 * 5);
+}
+
 TEST(Mlp, FreshMasksDifferBetweenRows) {
   Mlp net = make_mlp(MlpOptions(3, 1).hidden(64).dropout(0.2));
   at::Generator g = make_generator(17);

@@ -1,8 +1,10 @@
 // The host kernels of the hand-written training passes against the torch ops they replace, bit
 // for bit: sgemm (kernels/blas.h) with addmm's and mm's arguments, column_sum (elementwise.h)
-// against sum(0), tanh_backward (optim.h) against torch::tanh_backward.
+// against sum(0), tanh_backward (optim.h) against torch::tanh_backward; and the dropout
+// draws (dropout.h) against the sequential SplitMix64 stream they vectorise.
 #include "framework/seeding.h"
 #include "models/kernels/blas.h"
+#include "models/kernels/dropout.h"
 #include "models/kernels/elementwise.h"
 #include "models/kernels/optim.h"
 #include "models/training.h"
@@ -10,7 +12,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
 #include <stdexcept>
+#include <vector>
 
 namespace ar {
 namespace {
@@ -83,6 +87,38 @@ TEST(TanhBackward, EqualsTorchsKernelBitForBitWithTheRoundingLibtorchUses) {
       torch::Tensor other = torch::empty({n});
       kernels::tanh_backward(other.data_ptr<float>(), dh.data_ptr<float>(), act.data_ptr<float>(), n, !fused);
       EXPECT_FALSE(torch::equal(other, expected));
+    }
+  }
+}
+
+TEST(DropoutFill, EqualsTheSequentialSplitMixStreamForEveryLength) {
+  // The stream as it was written before it vectorised: one state, advanced per hash.
+  const auto reference = [](float* out, int64_t n, uint64_t state, uint64_t threshold, float scale) {
+    const auto next = [&state] {
+      uint64_t z = (state += 0x9e3779b97f4a7c15ULL);
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+      return z ^ (z >> 31);
+    };
+    int64_t i = 0;
+    for (; i + 2 <= n; i += 2) {
+      const uint64_t r = next();
+      out[i] = (r & 0xffffffffULL) < threshold ? scale : 0.0f;
+      out[i + 1] = (r >> 32) < threshold ? scale : 0.0f;
+    }
+    if (i < n) out[i] = (next() & 0xffffffffULL) < threshold ? scale : 0.0f;
+  };
+  for (int64_t n : {0, 1, 2, 3, 15, 16, 17, 255, 4097}) {
+    for (uint64_t seed : {uint64_t{0}, uint64_t{12345}, ~uint64_t{0}}) {
+      for (double keep : {0.05, 0.95, 1.0}) {
+        const auto threshold = static_cast<uint64_t>(std::llround(keep * 4294967296.0));
+        const auto scale = static_cast<float>(1.0 / keep);
+        std::vector<float> ours(static_cast<size_t>(n) + 1, -1.0f), theirs(static_cast<size_t>(n) + 1, -1.0f);
+        kernels::dropout_fill(ours.data(), n, seed, threshold, scale);
+        reference(theirs.data(), n, seed, threshold, scale);
+        EXPECT_EQ(ours, theirs) << "n " << n << " seed " << seed << " keep " << keep;
+        EXPECT_EQ(ours.back(), -1.0f) << "wrote past n = " << n;
+      }
     }
   }
 }
