@@ -25,34 +25,19 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-out="${1:-runs/study_figure2}"
-seeds="${2:-20}"
-[[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_figure2.sh: seed count '$seeds' is not a positive integer; expected e.g. 20" >&2; exit 2; }
 source scripts/study_lib.sh
-export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-pin_binary "$out" paper_cartpole
-bin="$out/.bin/paper_cartpole"
-# STUDY_EPISODES shortens every run, for a smoke test of this script only.
-episodes="${STUDY_EPISODES:-200}"
-common=(--env CartPole-v0 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
-        --probe-states 256 --novelty-reference 512 --plot-script "$root/experiments/plot_paper_cartpole.gp")
-
-run() {  # folder, seeds, strategies, extra flags...
-  local dir="$1" n="$2" strategies="$3"
-  shift 3
-  logged_run "$out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
-    "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@"
-}
+paper_study_setup study_figure2.sh "${1:-runs/study_figure2}" "${2:-20}" CartPole-v0 200
+out="$study_out"
 
 # Blocks of 10 seeds (the last may be smaller), every arm per block, so a stop leaves the arms
 # at the same seeds.
 for ((n = 10; n < seeds + 10; n += 10)); do
   (( n > seeds )) && n=$seeds
-  run base "$n" none,fixed1,adaptive,adaptive:norm=running,adaptive:norm=replay-rownoise,adaptive:freeze=5000
-  run sim_min16 "$n" adaptive --sim-update min:n=16
-  run sim_weight "$n" adaptive --sim-update weight
-  run fixed1_ns8 "$n" fixed1 --rollout-samples 8
-  run fixed1_ns4 "$n" fixed1 --rollout-samples 4
+  study_run base "$n" none,fixed1,adaptive,adaptive:norm=running,adaptive:norm=replay-rownoise,adaptive:freeze=5000
+  study_run sim_min16 "$n" adaptive --sim-update min:n=16
+  study_run sim_weight "$n" adaptive --sim-update weight
+  study_run fixed1_ns8 "$n" fixed1 --rollout-samples 8
+  study_run fixed1_ns4 "$n" fixed1 --rollout-samples 4
 done
 
 link_arms "$out" base base sim_min16 sim_weight fixed1_ns8 fixed1_ns4

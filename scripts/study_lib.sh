@@ -1,5 +1,6 @@
 # Shared pieces of the study scripts (sourced from the repository root, not run): a pinned
-# binary, a logged invocation, and random-stop's matched mean horizon.
+# binary, a logged invocation, random-stop's matched mean horizon, and the opening of the
+# paper_cartpole studies.
 
 # Every study computes with the kernels' AVX2 builds, on any CPU that has AVX2 (the binary keeps
 # libtorch's own kernels at AVX2 too: models/kernels/isa.h), and with OpenBLAS's Haswell kernels
@@ -114,4 +115,33 @@ link_arms() {
       ln -sfn "$(realpath "$out/$d/$s")" "$out/all/$name"
     done
   done
+}
+
+# paper_study_setup NAME OUT SEEDS ENV EPISODES [FLAGS...]: the opening of the paper_cartpole
+# study scripts (study_mechanism_v1.sh, study_sim_scale_v1.sh, study_figure2.sh). Checks SEEDS,
+# pins paper_cartpole in OUT/.bin and sets `study_out`, `study_bin`, `episodes` (EPISODES, or
+# STUDY_EPISODES for a smoke test of a script), `seeds` and `common`, every run's flags (FLAGS come right
+# after --episodes, where those scripts have always put them: the runs' command lines stay the
+# same). Then study_run adds one logged invocation.
+paper_study_setup() {
+  local name="$1" default_episodes="$5" env="$4"
+  study_out="$2"
+  seeds="$3"
+  shift 5
+  [[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "$name: seed count '$seeds' is not a positive integer; expected e.g. 10" >&2; exit 2; }
+  export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+  pin_binary "$study_out" paper_cartpole
+  study_bin="$study_out/.bin/paper_cartpole"
+  episodes="${STUDY_EPISODES:-$default_episodes}"
+  common=(--env "$env" --episodes "$episodes" "$@" --jobs 2 --checkpoint-every 10 --log-level warn
+          --probe-states 256 --novelty-reference 512 --plot-script "$root/experiments/plot_paper_cartpole.gp")
+}
+
+# study_run FOLDER SEEDS STRATEGIES [FLAGS...]: one invocation of the pinned paper_cartpole
+# into study_out/FOLDER, logged as "FOLDER --seeds N --strategies S [FLAGS]".
+study_run() {
+  local dir="$1" n="$2" strategies="$3"
+  shift 3
+  logged_run "$study_out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
+    "$study_bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$study_out/$dir" "$@"
 }

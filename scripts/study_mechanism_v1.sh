@@ -24,38 +24,23 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-out="${1:-runs/study_mechanism_v1}"
-seeds="${2:-10}"
-[[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_mechanism_v1.sh: seed count '$seeds' is not a positive integer; expected e.g. 10" >&2; exit 2; }
 source scripts/study_lib.sh
-export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-pin_binary "$out" paper_cartpole
-bin="$out/.bin/paper_cartpole"
-# STUDY_EPISODES shortens every run, for a smoke test of this script only.
-episodes="${STUDY_EPISODES:-100}"
-common=(--env CartPole-v1 --episodes "$episodes" --preset defaults --jobs 2 --checkpoint-every 10 --log-level warn
-        --probe-states 256 --novelty-reference 512 --plot-script "$root/experiments/plot_paper_cartpole.gp")
+paper_study_setup study_mechanism_v1.sh "${1:-runs/study_mechanism_v1}" "${2:-10}" CartPole-v1 100 --preset defaults
+out="$study_out"
 
-run() {  # folder, seeds, strategies, extra flags...
-  local dir="$1" n="$2" strategies="$3"
-  shift 3
-  logged_run "$out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
-    "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@"
-}
-
-run base "$seeds" adaptive,adaptive:freeze=5000,fixed1
-run sim_min16 "$seeds" adaptive --sim-update min:n=16
-run sim_weight "$seeds" adaptive --sim-update weight
-run fixed1_ns8 "$seeds" fixed1 --rollout-samples 8
+study_run base "$seeds" adaptive,adaptive:freeze=5000,fixed1
+study_run sim_min16 "$seeds" adaptive --sim-update min:n=16
+study_run sim_weight "$seeds" adaptive --sim-update weight
+study_run fixed1_ns8 "$seeds" fixed1 --rollout-samples 8
 # none last (added after the study started; its runs are cheap): the reference every arm's gap
 # is measured from, the same runs as the study's none seeds (the same check as for adaptive).
-run base "$seeds" none
+study_run base "$seeds" none
 # Added after the first 60 runs (docs/results.md, 4b): fixed1 on 8 transitions per update was
 # not worse than on 32, so the hypothesis now is that the harm comes from the adaptive rule's
 # updates on 1-4 transitions. It predicts that skipping only those (min:n=4) recovers most of
 # what min:n=16 recovers, and that fixed1 on 2 transitions per update falls below fixed1.
-run sim_min4 "$seeds" adaptive --sim-update min:n=4
-run fixed1_ns2 "$seeds" fixed1 --rollout-samples 2
+study_run sim_min4 "$seeds" adaptive --sim-update min:n=4
+study_run fixed1_ns2 "$seeds" fixed1 --rollout-samples 2
 
 link_arms "$out" base base sim_min16 sim_weight fixed1_ns8 sim_min4 fixed1_ns2
 window=$((episodes < 10 ? episodes : 10))

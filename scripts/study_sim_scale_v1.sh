@@ -17,28 +17,13 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-out="${1:-runs/study_sim_scale_v1}"
-seeds="${2:-10}"
-[[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_sim_scale_v1.sh: seed count '$seeds' is not a positive integer; expected e.g. 10" >&2; exit 2; }
 source scripts/study_lib.sh
-export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-pin_binary "$out" paper_cartpole
-bin="$out/.bin/paper_cartpole"
-# STUDY_EPISODES shortens every run, for a smoke test of this script only.
-episodes="${STUDY_EPISODES:-100}"
-common=(--env CartPole-v1 --episodes "$episodes" --preset defaults --jobs 2 --checkpoint-every 10 --log-level warn
-        --probe-states 256 --novelty-reference 512 --plot-script "$root/experiments/plot_paper_cartpole.gp")
+paper_study_setup study_sim_scale_v1.sh "${1:-runs/study_sim_scale_v1}" "${2:-10}" CartPole-v1 100 --preset defaults
+out="$study_out"
 
-run() {  # folder, seeds, strategies, extra flags...
-  local dir="$1" n="$2" strategies="$3"
-  shift 3
-  logged_run "$out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
-    "$bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$out/$dir" "$@"
-}
-
-run base "$seeds" none,fixed1
-run fixed1_scale25 "$seeds" fixed1 --sim-update scale:x=0.25
-run fixed1_scale50 "$seeds" fixed1 --sim-update scale:x=0.5
+study_run base "$seeds" none,fixed1
+study_run fixed1_scale25 "$seeds" fixed1 --sim-update scale:x=0.25
+study_run fixed1_scale50 "$seeds" fixed1 --sim-update scale:x=0.5
 
 link_arms "$out" base base fixed1_scale25 fixed1_scale50
 window=$((episodes < 10 ? episodes : 10))
