@@ -780,9 +780,22 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
     for (size_t i = 2; i < weights_.size(); ++i) macs += k * b * weights_[i].size(0) * weights_[i].size(1);
     mlp_executed_flop_counter() += 2 * macs * (autograd ? 3 : 1);
   };
-  torch::Tensor a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));  // [B, H]
-  // In place only without autograd: tanh's backward needs its output unchanged.
-  a0 = autograd ? a0 * scale : a0.mul_(scale);
+  torch::Tensor a0;  // [B, H]
+  if (!autograd && host_takes(x)) {
+    // The same three steps without dispatch: addmm as libtorch computes it, tanh, and the
+    // scale rounded to float as mul_ rounds a double scalar for a float tensor.
+    const torch::Tensor xc = x.contiguous();
+    a0 = torch::empty({b, h_width});
+    float* ap = a0.data_ptr<float>();
+    host_addmm(xc.data_ptr<float>(), b, weights_[0], biases_[0], ap);
+    kernels::fast_tanh(ap, ap, b * h_width);
+    const auto s = static_cast<float>(scale);
+    for (int64_t i = 0; i < b * h_width; ++i) ap[i] = ap[i] * s;
+  } else {
+    a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));
+    // In place only without autograd: tanh's backward needs its output unchanged.
+    a0 = autograd ? a0 * scale : a0.mul_(scale);
+  }
   const torch::Tensor& m0 = masks.layers[0];
   if (n_layers == 2 && !autograd) {
     const torch::Tensor& w1t = transposed_hidden_weight();

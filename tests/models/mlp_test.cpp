@@ -484,7 +484,8 @@ TEST(Mlp, HostTrainingPassEqualsTorchOps) {
 
 // The passes without autograd of nets at least kSparseDropoutMinWidth wide, host path against
 // torch ops, bit for bit: the deterministic pass on [N, in] and [K, B, in], per-particle masks
-// on an expanded (shared) input and on its copy, and fresh per-row masks.
+// on an expanded (shared) input and on its copy, fresh per-row masks, and the weight-sampling
+// pass (whose first layer takes the host path).
 TEST(Mlp, HostForwardPassEqualsTorchOps) {
   ASSERT_TRUE(MlpImpl::host_training());
   torch::NoGradGuard no_grad;
@@ -510,6 +511,7 @@ TEST(Mlp, HostForwardPassEqualsTorchOps) {
             out[host].push_back(m->forward_masked(shared, masks));
             out[host].push_back(m->forward_masked(shared.contiguous(), masks));
             out[host].push_back(m->forward_sampled(xk, g));
+            out[host].push_back(m->forward_weight_samples(s, masks));
           }
           MlpImpl::set_host_training(true);
           for (size_t i = 0; i < out[0].size(); ++i) {
@@ -520,7 +522,7 @@ TEST(Mlp, HostForwardPassEqualsTorchOps) {
       }
     }
   }
-  EXPECT_EQ(compared, 3 * 3 * 2 * 3 * 5);
+  EXPECT_EQ(compared, 3 * 3 * 2 * 3 * 6);
 }
 
 TEST(Mlp, FreshMasksDifferBetweenRows) {
