@@ -16,6 +16,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 
 FAILURES = []
 
@@ -209,7 +210,36 @@ def main():
                 config = open(os.path.join(out, "config.txt")).read()
                 check(f"\nlr {winner_lr}\n" in config, f"concurrent invocations {attempt}: config.txt is the winner's")
 
-        check(in_use_seen > 0, f"concurrent invocations: the lock refused at least one ({in_use_seen} of 3)")
+        # Whether the race above met the lock depends on scheduling (on a loaded machine the first
+        # run can finish before the second starts; then its config refuses the second), so the
+        # lock's own refusal is checked without a race: a second invocation starts while the
+        # first is known to hold the folder's flock (/proc/locks, read without taking it).
+        print(f"info concurrent invocations: the race met the lock in {in_use_seen} of 3")
+        out = os.path.join(tmp, "held")
+        holder = subprocess.Popen([paper, "--strategies", "none", "--out", out, "--jobs", "1", "--seeds", "1",
+                                   "--episodes", "100000", "--no-plots"], cwd=tmp, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)
+        try:
+            held = False
+            deadline = time.time() + 120
+            while not held and holder.poll() is None and time.time() < deadline:
+                try:
+                    inode = os.stat(os.path.join(out, ".lock")).st_ino
+                    with open("/proc/locks") as f:
+                        held = any(l.split()[1] == "FLOCK" and l.split()[4] == str(holder.pid) and
+                                   l.split()[5].endswith(f":{inode}") for l in f if len(l.split()) > 5)
+                except FileNotFoundError:
+                    pass
+                if not held:
+                    time.sleep(0.05)
+            check(held, "a running invocation holds its folder's lock (/proc/locks)")
+            code, text, _ = run([paper, "--strategies", "none", "--lr", "0.01", "--out", out, "--jobs", "1",
+                                 "--seeds", "1", "--episodes", "20", "--no-plots"], tmp)
+            check(code == 2 and "in use by another invocation" in text,
+                  f"an invocation on a folder another one holds is refused by the lock (got {code}: {text.strip()[-200:]!r})")
+        finally:
+            holder.terminate()
+            holder.wait(timeout=60)
 
         # 1. A diverged run is a failed run: recorded, the sweep goes on, exit 1 listing it.
         out = os.path.join(tmp, "diverge")
