@@ -465,8 +465,32 @@ void add_to_grad(const torch::Tensor& p, const float* g) {
 
 }  // namespace
 
+namespace {
+// Whether the sgemm_ found in the process computes libtorch's addmm bit for bit: checked once
+// on a small product, so that a libtorch bound to another BLAS than the process's first
+// (a hidden static MKL, -Bsymbolic) turns the host path off instead of changing results.
+bool blas_matches_torch() {
+  if (!kernels::blas_available()) return false;
+  torch::NoGradGuard no_grad;
+  const torch::Tensor x = torch::linspace(-1.3, 2.1, 7 * 37).reshape({7, 37}).sin();
+  const torch::Tensor w = torch::linspace(-0.7, 0.9, 19 * 37).reshape({19, 37}).cos();
+  const torch::Tensor b = torch::linspace(-0.2, 0.3, 19);
+  torch::Tensor y = torch::empty({7, 19});
+  host_addmm(x.data_ptr<float>(), 7, w, b, y.data_ptr<float>());
+  return torch::equal(y, torch::addmm(b, x, w.t()));
+}
+}  // namespace
+
 void MlpImpl::set_host_training(bool on) { g_host_training.store(on); }
-bool MlpImpl::host_training() { return g_host_training.load() && kernels::blas_available(); }
+bool MlpImpl::host_training() {
+  static const bool matches = blas_matches_torch();
+  return g_host_training.load() && matches;
+}
+
+int64_t& mlp_host_pass_counter() {
+  thread_local int64_t passes = 0;
+  return passes;
+}
 
 struct MlpImpl::HostPass {
   int64_t n = 0;
@@ -483,7 +507,8 @@ struct MlpImpl::HostPass {
 };
 
 bool MlpImpl::host_takes(const torch::Tensor& x) const {
-  if (!host_training() || x.dim() != 2 || x.size(0) < 1 || !x.device().is_cpu()) return false;
+  // A strided x would take other branches on the torch path (fast_affine refuses it): decline.
+  if (!host_training() || x.dim() != 2 || x.size(0) < 1 || !x.device().is_cpu() || !x.is_contiguous()) return false;
   for (size_t i = 0; i < weights_.size(); ++i) {
     if (!host_readable(weights_[i]) || !host_readable(biases_[i])) return false;
   }
@@ -517,6 +542,7 @@ void MlpImpl::host_forward(HostPass& pass, bool dense_hidden) const {
   }
   pass.out.resize(static_cast<size_t>(n * weights_[hidden].size(0)));
   host_addmm(pass.input(hidden), n, weights_[hidden], biases_[hidden], pass.out.data());
+  ++mlp_host_pass_counter();
 }
 
 void MlpImpl::host_backprop(const HostPass& pass, std::vector<float> dz, bool params, float* dx) {
@@ -590,7 +616,7 @@ torch::Tensor MlpImpl::run_host(const torch::Tensor& x, const std::vector<torch:
     rows = first.numel() / in;
   } else {
     const torch::Tensor& m0 = masks->front();
-    if (x.dim() == 3 && m0.dim() == 3 && m0.size(0) == x.size(0) && m0.size(1) == 1) {
+    if (x.dim() == 3 && m0.dim() == 3 && m0.size(0) == x.size(0) && m0.size(1) == 1 && m0.size(2) == width) {
       per_particle = true;
       k = x.size(0);
       rows = k * x.size(1);
@@ -640,6 +666,7 @@ torch::Tensor MlpImpl::run_host(const torch::Tensor& x, const std::vector<torch:
   shape.back() = options_.out();
   torch::Tensor y = torch::empty(shape);
   host_addmm(input, n, weights_[hidden], biases_[hidden], y.data_ptr<float>());
+  ++mlp_host_pass_counter();
   return y;
 }
 
@@ -687,8 +714,9 @@ bool MlpImpl::host_backward_mse(const torch::Tensor& x, const torch::Tensor& tar
 
 bool MlpImpl::host_backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad,
                                  torch::Tensor& dx) {
-  if (!host_takes(x) || !grad_out.device().is_cpu()) return false;
-  const torch::Tensor xc = x.contiguous(), g = grad_out.to(torch::kFloat32).contiguous();
+  // A strided or non-float grad_out takes other branches and sums on the torch path: decline.
+  if (!host_takes(x) || !host_readable(grad_out)) return false;
+  const torch::Tensor xc = x.contiguous(), g = grad_out;
   HostPass pass;
   pass.n = xc.size(0);
   pass.x = xc.data_ptr<float>();
@@ -791,6 +819,7 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
     kernels::fast_tanh(ap, ap, b * h_width);
     const auto s = static_cast<float>(scale);
     for (int64_t i = 0; i < b * h_width; ++i) ap[i] = ap[i] * s;
+    ++mlp_host_pass_counter();
   } else {
     a0 = activation(torch::nn::functional::linear(x, weights_[0], biases_[0]));
     // In place only without autograd: tanh's backward needs its output unchanged.

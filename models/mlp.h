@@ -104,14 +104,16 @@ class MlpImpl : public torch::nn::Module {
   /// it returns dL/dx [N, in] (else an undefined tensor). x [N, in]. Equals autograd's to float
   /// rounding (test Mlp.BackwardFromEqualsAutograd). Throws std::invalid_argument on other shapes.
   torch::Tensor backward_from(const torch::Tensor& x, const torch::Tensor& grad_out, bool params, bool input_grad);
-  /// Whether the three training passes above, and the passes without autograd of nets at least
-  /// kSparseDropoutMinWidth wide, run as host loops and direct calls of the BLAS sgemm_ that
-  /// libtorch links (the default; kernels/blas.h) or as torch ops. Both give the same bits
-  /// (tests Mlp.HostTrainingPassEqualsTorchOps, Mlp.HostForwardPassEqualsTorchOps); the host
-  /// path skips ~50 dispatched ops per training pass. Process-wide; for those tests and for
-  /// benchmarks.
+  /// Whether the three training passes above, and the passes without autograd that the
+  /// small-MLP kernel does not take (nets at least kSparseDropoutMinWidth wide, and layouts it
+  /// declines), run as host loops and direct calls of the BLAS sgemm_ that libtorch links (the
+  /// default; kernels/blas.h) or as torch ops. Both give the same bits with one intra-op thread,
+  /// this project's setting (tests Mlp.HostTrainingPassEqualsTorchOps,
+  /// Mlp.HostForwardPassEqualsTorchOps); the host path skips ~50 dispatched ops per training
+  /// pass. Strided inputs take the torch ops. Process-wide; for those tests and for benchmarks.
   static void set_host_training(bool on);
-  /// Whether the host path is on and the process has a BLAS sgemm_.
+  /// Whether the host path is on, the process has a BLAS sgemm_ and that sgemm_ reproduced
+  /// libtorch's addmm on a check product (run once).
   static bool host_training();
   /// Samples masks for K particles from `gen` (see DropoutMasks).
   DropoutMasks sample_masks(int64_t particles, at::Generator& gen) const;
@@ -173,6 +175,10 @@ TORCH_MODULE(Mlp);
 /// backward). Without autograd a contiguous x that nobody else holds is overwritten in place.
 /// Other dtypes use torch::tanh.
 torch::Tensor activation(torch::Tensor x);
+
+/// Passes the host path (MlpImpl::set_host_training) ran on the calling thread since it started
+/// (or since the caller last reset it): lets a test see that the path it compares was taken.
+int64_t& mlp_host_pass_counter();
 
 /// An inverted-dropout mask of `shape`: each entry independently 1 / keep with probability keep
 /// (to within 2^-32), else 0, drawn from `gen` (a CPU generator). keep in (0, 1].

@@ -34,7 +34,7 @@ bool blas_available() { return lookup() != nullptr; }
 void sgemm(char trans_a, char trans_b, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda, const float* b,
            int64_t ldb, float beta, float* c, int64_t ldc) {
   const Sgemm fn = lookup();
-  if (fn == nullptr) throw std::logic_error("kernels::sgemm: this process has no BLAS sgemm_");
+  if (fn == nullptr) throw std::logic_error("kernels::sgemm: this process has no BLAS sgemm_; expected the one libtorch links (check blas_available() first)");
   const int im = as_int(m, "m"), in = as_int(n, "n"), ik = as_int(k, "k");
   const int ia = as_int(lda, "lda"), ib = as_int(ldb, "ldb"), ic = as_int(ldc, "ldc");
   const float one = 1.0f;

@@ -435,8 +435,10 @@ TEST(Mlp, HostTrainingPassEqualsTorchOps) {
     int64_t in, width, layers, out;
     double p;
   };
+  // {16, 64, 2, 32}: an input width the dense kernel takes (layer 0's dW and dx branches on
+  // AVX-512) and an output width column_sum takes.
   const std::vector<Net> nets = {{5, 8, 2, 4, 0.05}, {4, 64, 2, 2, 0.05}, {6, 256, 2, 1, 0.05}, {3, 64, 2, 1, 0.0},
-                                 {7, 12, 1, 3, 0.1},  {5, 32, 3, 6, 0.1},  {9, 80, 2, 8, 0.0}};
+                                 {7, 12, 1, 3, 0.1},  {5, 32, 3, 6, 0.1},  {9, 80, 2, 8, 0.0}, {16, 64, 2, 32, 0.05}};
   int compared = 0;
   for (const Net& net : nets) {
     for (int64_t n : {1, 2, 3, 17, 32, 64, 101}) {
@@ -450,16 +452,22 @@ TEST(Mlp, HostTrainingPassEqualsTorchOps) {
       std::vector<double> losses[2];
       std::vector<torch::Tensor> grads[2], dxs[2];
       uint64_t after[2] = {0, 0};
+      // A strided copy of x: the host path declines it, and the torch ops must then give the same.
+      const torch::Tensor x_strided = torch::cat({x, x}, 1).narrow(1, 0, net.in);
       for (int host = 0; host < 2; ++host) {
         MlpImpl::set_host_training(host == 1);
         Mlp m = make_mlp(o, 9);
         at::Generator g = make_generator(11);
+        const int64_t passes_before = mlp_host_pass_counter();
         // Twice each: later passes add to the gradients of the earlier ones.
         for (int rep = 0; rep < 2; ++rep) {
           losses[host].push_back(m->mse_backward(x, y, g));
           losses[host].push_back(m->selected_mse_backward(x, cols, yc, g));
           dxs[host].push_back(m->backward_from(x, grad_out, /*params=*/true, /*input_grad=*/rep == 1));
         }
+        // Six training passes on the host path, none on the torch path.
+        EXPECT_EQ(mlp_host_pass_counter() - passes_before, host == 1 ? 6 : 0) << at;
+        losses[host].push_back(m->mse_backward(x_strided, y, g));
         for (size_t i = 0; i < m->num_linear_layers(); ++i) {
           grads[host].push_back(m->weight(i).grad().clone());
           grads[host].push_back(m->bias(i).grad().clone());
@@ -506,12 +514,22 @@ TEST(Mlp, HostForwardPassEqualsTorchOps) {
             Mlp m = make_mlp(o, 9);
             at::Generator g = make_generator(12);
             const DropoutMasks masks = m->sample_masks(k, g);
+            const int64_t passes_before = mlp_host_pass_counter();
             out[host].push_back(m->forward(s));
             out[host].push_back(m->forward(xk));
             out[host].push_back(m->forward_masked(shared, masks));
             out[host].push_back(m->forward_masked(shared.contiguous(), masks));
             out[host].push_back(m->forward_sampled(xk, g));
             out[host].push_back(m->forward_weight_samples(s, masks));
+            out[host].push_back(m->forward_sampled(s, g));
+            // Every pass above on the host path (the weight-sampling pass's first layer counts
+            // once when it takes the fused kernel), none on the torch path.
+            const int64_t passes = mlp_host_pass_counter() - passes_before;
+            if (host == 0) {
+              EXPECT_EQ(passes, 0) << at;
+            } else {
+              EXPECT_GE(passes, 6) << at;
+            }
           }
           MlpImpl::set_host_training(true);
           for (size_t i = 0; i < out[0].size(); ++i) {
@@ -522,7 +540,7 @@ TEST(Mlp, HostForwardPassEqualsTorchOps) {
       }
     }
   }
-  EXPECT_EQ(compared, 3 * 3 * 2 * 3 * 6);
+  EXPECT_EQ(compared, 3 * 3 * 2 * 3 * 7);
 }
 
 TEST(Mlp, FreshMasksDifferBetweenRows) {
