@@ -62,7 +62,8 @@ def kill_and_resume(name, cmd, out, rng, kills, logs):
             p = subprocess.Popen(cmd + ["--out", out], stdout=f, stderr=subprocess.STDOUT)
             while p.poll() is None and newest_checkpoint(out) < start and time.time() - start < 120:
                 time.sleep(0.02)
-            time.sleep(rng.uniform(0.0, 1.0))
+            # Short enough that two kills land before the sweep ends on a fast machine.
+            time.sleep(rng.uniform(0.0, 0.5))
             done = p.poll() is not None
             if not done:
                 p.send_signal(signal.SIGKILL)
@@ -92,7 +93,7 @@ def main():
             "paper_cartpole": [a.paper_cartpole, "--strategies", "adaptive,fixed2", "--seeds", "1", "--episodes", "30",
                                "--eval-every", "5", "--eval-episodes", "2", "--no-plots", "--jobs", "2"],
             "compare_agents dynaq": [a.compare_agents, "--agent", "dynaq", "--env", "CartPole-v1", "--strategies",
-                                     "fixed2", "--seeds", "2", "--episodes", "30", "--eval-every", "5",
+                                     "fixed2", "--seeds", "2", "--episodes", "60", "--eval-every", "5",
                                      "--eval-episodes", "1", "--no-plots", "--jobs", "2"],
         }
         for name, cmd in sweeps.items():
