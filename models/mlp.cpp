@@ -257,11 +257,15 @@ torch::Tensor MlpImpl::forward(const torch::Tensor& x) const {
 
 namespace {
 
-// Fills out[0, n) with an inverted-dropout mask drawn from `gen` (dropout_mask's draws).
-void fill_dropout_mask(float* out, int64_t n, double keep, at::Generator& gen) {
+void check_keep(double keep) {
   if (!(keep > 0.0 && keep <= 1.0)) {
     throw std::invalid_argument("dropout_mask: keep = " + std::to_string(keep) + " is invalid; expected (0, 1]");
   }
+}
+
+// Fills out[0, n) with an inverted-dropout mask drawn from `gen` (dropout_mask's draws).
+void fill_dropout_mask(float* out, int64_t n, double keep, at::Generator& gen) {
+  check_keep(keep);
   const auto scale = static_cast<float>(1.0 / keep);
   // One 32-bit draw per unit, kept when below keep * 2^32: Bernoulli(keep) to within 2^-32.
   // torch's bernoulli_(p) spent ~9% of a V-learning step drawing these masks, and one call of
@@ -281,9 +285,7 @@ void fill_dropout_mask(float* out, int64_t n, double keep, at::Generator& gen) {
 }  // namespace
 
 torch::Tensor dropout_mask(at::IntArrayRef shape, double keep, at::Generator& gen) {
-  if (!(keep > 0.0 && keep <= 1.0)) {
-    throw std::invalid_argument("dropout_mask: keep = " + std::to_string(keep) + " is invalid; expected (0, 1]");
-  }
+  check_keep(keep);
   torch::Tensor m = torch::empty(shape);
   fill_dropout_mask(m.data_ptr<float>(), m.numel(), keep, gen);
   return m;
