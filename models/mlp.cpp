@@ -441,6 +441,14 @@ bool host_readable(const torch::Tensor& t) {
   return t.defined() && t.device().is_cpu() && t.scalar_type() == torch::kFloat32 && t.is_contiguous();
 }
 
+// Whether every layer's weight and bias is host_readable.
+bool host_readable(const std::vector<torch::Tensor>& weights, const std::vector<torch::Tensor>& biases) {
+  for (size_t i = 0; i < weights.size(); ++i) {
+    if (!host_readable(weights[i]) || !host_readable(biases[i])) return false;
+  }
+  return true;
+}
+
 // z [n, out] = h [n, in] w^T + b, as torch::addmm(b, h, w.t()) computes it: b copied into every
 // row, then sgemm with beta 1 on the row-major result read as column-major [out, n].
 void host_addmm(const float* h, int64_t n, const torch::Tensor& w, const torch::Tensor& b, float* z) {
@@ -511,10 +519,7 @@ struct MlpImpl::HostPass {
 bool MlpImpl::host_takes(const torch::Tensor& x) const {
   // A strided x would take other branches on the torch path (fast_affine refuses it): decline.
   if (!host_training() || x.dim() != 2 || x.size(0) < 1 || !x.device().is_cpu() || !x.is_contiguous()) return false;
-  for (size_t i = 0; i < weights_.size(); ++i) {
-    if (!host_readable(weights_[i]) || !host_readable(biases_[i])) return false;
-  }
-  return true;
+  return host_readable(weights_, biases_);
 }
 
 void MlpImpl::host_forward(HostPass& pass, bool dense_hidden) const {
@@ -600,9 +605,9 @@ void MlpImpl::host_backprop(const HostPass& pass, std::vector<float> dz, bool pa
 }
 
 torch::Tensor MlpImpl::run_host(const torch::Tensor& x, const std::vector<torch::Tensor>* masks) const {
-  if (!host_training() || !x.device().is_cpu() || x.scalar_type() != torch::kFloat32 || x.numel() == 0) return {};
-  for (size_t i = 0; i < weights_.size(); ++i) {
-    if (!host_readable(weights_[i]) || !host_readable(biases_[i])) return {};
+  if (!host_training() || !x.device().is_cpu() || x.scalar_type() != torch::kFloat32 || x.numel() == 0 ||
+      !host_readable(weights_, biases_)) {
+    return {};
   }
   const int64_t in = options_.in(), width = options_.hidden();
   // The layouts run() gives one addmm per layer: x [N, in], or x [K, B, in] contiguous (linear
