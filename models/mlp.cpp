@@ -680,11 +680,12 @@ torch::Tensor MlpImpl::run_host(const torch::Tensor& x, const std::vector<torch:
 bool MlpImpl::host_backward_mse(const torch::Tensor& x, const torch::Tensor& target, const torch::Tensor& columns,
                                 at::Generator& gen, double& loss) {
   if (!host_takes(x) || target.scalar_type() != torch::kFloat32 || !target.device().is_cpu()) return false;
-  const torch::Tensor xc = x.contiguous(), tc = target.contiguous();
+  // host_takes has checked that x is contiguous.
+  const torch::Tensor tc = target.contiguous();
   const torch::Tensor cc = columns.defined() ? columns.contiguous() : torch::Tensor();
   HostPass pass;
-  pass.n = xc.size(0);
-  pass.x = xc.data_ptr<float>();
+  pass.n = x.size(0);
+  pass.x = x.data_ptr<float>();
   const int64_t n = pass.n, width = options_.hidden(), out = options_.out();
   // The same draws, in the same order, as forward_sampled.
   if (options_.dropout() > 0.0) {
@@ -723,13 +724,12 @@ bool MlpImpl::host_backward_from(const torch::Tensor& x, const torch::Tensor& gr
                                  torch::Tensor& dx) {
   // A strided or non-float grad_out takes other branches and sums on the torch path: decline.
   if (!host_takes(x) || !host_readable(grad_out)) return false;
-  const torch::Tensor xc = x.contiguous(), g = grad_out;
   HostPass pass;
-  pass.n = xc.size(0);
-  pass.x = xc.data_ptr<float>();
+  pass.n = x.size(0);
+  pass.x = x.data_ptr<float>();
   host_forward(pass, /*dense_hidden=*/false);
-  const float* gp = g.data_ptr<float>();
-  std::vector<float> dz(gp, gp + g.numel());
+  const float* gp = grad_out.data_ptr<float>();
+  std::vector<float> dz(gp, gp + grad_out.numel());
   if (input_grad) dx = torch::empty({pass.n, options_.in()});
   host_backprop(pass, std::move(dz), params, input_grad ? dx.data_ptr<float>() : nullptr);
   if (!input_grad) dx = torch::Tensor();
@@ -819,10 +819,9 @@ torch::Tensor MlpImpl::forward_weight_samples(const torch::Tensor& x, const Drop
   if (!autograd && host_takes(x)) {
     // The same three steps without dispatch: addmm as libtorch computes it, tanh, and the
     // scale rounded to float as mul_ rounds a double scalar for a float tensor.
-    const torch::Tensor xc = x.contiguous();
     a0 = torch::empty({b, h_width});
     float* ap = a0.data_ptr<float>();
-    host_addmm(xc.data_ptr<float>(), b, weights_[0], biases_[0], ap);
+    host_addmm(x.data_ptr<float>(), b, weights_[0], biases_[0], ap);
     kernels::fast_tanh(ap, ap, b * h_width);
     const auto s = static_cast<float>(scale);
     for (int64_t i = 0; i < b * h_width; ++i) ap[i] = ap[i] * s;
