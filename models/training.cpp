@@ -263,6 +263,9 @@ const std::string& torch_cpu_capability() {
   return level;
 }
 
-bool torch_kernels_fuse_multiply_add() { return torch_cpu_capability() == "AVX512" || torch_cpu_capability() == "AVX2"; }
+bool torch_kernels_fuse_multiply_add() {
+  static const bool fused = torch_cpu_capability() == "AVX512" || torch_cpu_capability() == "AVX2";
+  return fused;
+}
 
 }  // namespace ar
