@@ -112,7 +112,7 @@ add_test(NAME scripts.study_snapshot
 
 add_test(NAME scripts.study_queue_status COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/study_queue.sh status)
 set_tests_properties(scripts.study_queue_status PROPERTIES
-  PASS_REGULAR_EXPRESSION "study_mechanism_v1: [0-9]+ complete runs.*study_rules: .*study_sim_scale_v1: .*study_cartpole_v1: .*study_figure2: [0-9]+ complete runs")
+  PASS_REGULAR_EXPRESSION "study_mechanism_v1: [0-9]+ complete runs.*study_rules: .*study_sim_scale_v1: .*study_figure2: .*study_cartpole_v1: [0-9]+ complete runs")
 add_test(NAME scripts.study_queue_rejects_bad_command COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/study_queue.sh sav)
 set_tests_properties(scripts.study_queue_rejects_bad_command PROPERTIES
   PASS_REGULAR_EXPRESSION "command 'sav' is invalid; expected restore, run, save or status")
