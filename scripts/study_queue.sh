@@ -12,13 +12,14 @@
 # The queue, in order: the mechanism study, the Acrobot and Pendulum columns of the rule
 # laboratory (before the CartPole-v1 blocks: those two envs had no rule data at all, while
 # CartPole-v1 has its first 10 seeds), the simulated-loss scale test of the mechanism study's
-# hypothesis, the Figure 2 ablations (about 1.5 h of the queue, a whole part of the issue), then
-# the CartPole-v1 study (blocks 2-4 and the extras, about 12 h).
+# hypothesis (30 seeds: its 10-seed result, docs/results.md, needs 27 per arm), the Figure 2
+# ablations (about 1.5 h of the queue, a whole part of the issue), then the CartPole-v1 study
+# (blocks 2-4 and the extras, about 12 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_cartpole_v1)
-declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="10" [study_figure2]="20")
+declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30" [study_figure2]="20")
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
 complete_runs() { find "$1" -name episodes.csv 2>/dev/null | wc -l; }
