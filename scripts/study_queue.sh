@@ -13,7 +13,7 @@
 # laboratory (before the CartPole-v1 blocks: those two envs had no rule data at all, while
 # CartPole-v1 has its first 10 seeds), the simulated-loss scale test of the mechanism study's
 # hypothesis (30 seeds: its 10-seed result, docs/results.md, needs 27 per arm), the Figure 2
-# ablations (about 1.5 h of the queue, a whole part of the issue), then the CartPole-v1 study
+# ablations (about 2.5-3 h of the queue, a whole part of the issue), then the CartPole-v1 study
 # (blocks 2-4 and the extras, about 12 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
