@@ -2,8 +2,8 @@
 # Before a study's pinned binary (OUT/.bin/paper_cartpole) is replaced by a faster build of
 # later code: does the new binary reproduce the study's runs? Reruns seed 0 of every arm of
 # scripts/study_cartpole_v1.sh's folders (OUT/defaults, OUT/paper, OUT/<preset>_extras) with
-# BIN, the study's flags and the study's kernel cap (AR_KERNEL_ISA, avx2 unless set, as
-# study_lib.sh sets it), for EPISODES episodes, and compares them with the study's runs over the
+# BIN, the study's flags and the study's kernel settings (AR_KERNEL_ISA and OPENBLAS_CORETYPE,
+# from scripts/study_lib.sh), for EPISODES episodes, and compares them with the study's runs over the
 # episodes both have (experiments/compare_runs.py --prefix). Exit 0 only when every arm's
 # seed 0 is identical; the reruns go to a temporary folder that is removed.
 #   scripts/study_repin_check.sh OUT BIN [EPISODES, default 30]
@@ -15,7 +15,8 @@ episodes="${3:-30}"
 [ -d "$out" ] || { echo "study_repin_check.sh: OUT '$out' is not a folder; expected a study folder such as runs/study_cartpole_v1" >&2; exit 2; }
 [ -x "$bin" ] || { echo "study_repin_check.sh: BIN '$bin' is not an executable; expected a paper_cartpole binary" >&2; exit 2; }
 [[ "$episodes" =~ ^[1-9][0-9]*$ ]] || { echo "study_repin_check.sh: EPISODES '$episodes' is not a positive integer; expected e.g. 30" >&2; exit 2; }
-export AR_KERNEL_ISA="${AR_KERNEL_ISA:-avx2}" OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+source "$root/scripts/study_lib.sh"
+export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 rc=0 checked=0
@@ -29,7 +30,7 @@ for dir in "$out"/defaults "$out"/paper "$out"/defaults_extras "$out"/paper_extr
     [ -f "$a/seed_0/episodes.csv" ] && arms="${arms:+$arms,}$(basename "$a")"
   done
   [ -n "$arms" ] || continue
-  echo "$name: $arms ($env, preset $preset, $episodes episodes, AR_KERNEL_ISA=$AR_KERNEL_ISA)"
+  echo "$name: $arms ($env, preset $preset, $episodes episodes, AR_KERNEL_ISA=$AR_KERNEL_ISA, OPENBLAS_CORETYPE=${OPENBLAS_CORETYPE:-unset})"
   "$bin" --env "$env" --preset "$preset" --episodes "$episodes" --seeds 1 --strategies "$arms" --jobs 2 \
     --no-plots --log-level warn --out "$tmp/$name" > /dev/null
   /usr/bin/python3 "$root/experiments/compare_runs.py" "$tmp/$name" "$dir" --prefix || rc=1
