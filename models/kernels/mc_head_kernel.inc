@@ -45,31 +45,52 @@ inline float dot_chunk(const float* __restrict x, const float* __restrict y) {
   return ((part[0] + part[4]) + (part[1] + part[5])) + ((part[2] + part[6]) + (part[3] + part[7]));
 }
 
-// One row of one sample: hidden units in blocks of kChunk that stay in registers from the base
-// value through the dropped-unit corrections and the tanh to the output dot products.
-inline void head_row_blocked(const float* __restrict base_b, const float* __restrict a0_b, int64_t h,
-                             const float* __restrict w1t, const int32_t* __restrict dk, int64_t nd,
-                             const float* __restrict wm, int64_t out_dim, float* __restrict sums) {
-  for (int64_t o = 0; o < out_dim; ++o) sums[o] = 0.0f;
+// kRows rows of one sample: hidden units in blocks of kChunk that stay in registers from the base
+// value through the dropped-unit corrections and the tanh to the output dot products. Each row
+// gets exactly the operations, in the same order, that it gets alone (kRows = 1); several rows
+// give the core independent chains to overlap (the corrections are one dependent chain of nd
+// multiply-adds per block, the tanh a chain ending in a division) and share each loaded row of
+// W1 between them.
+template <int64_t kRows>
+inline void head_rows_blocked(const float* __restrict base_b, const float* __restrict a0_b, int64_t h,
+                              const float* __restrict w1t, const int32_t* __restrict dk, int64_t nd,
+                              const float* __restrict wm, int64_t out_dim, float* __restrict sums) {
+  for (int64_t o = 0; o < kRows * out_dim; ++o) sums[o] = 0.0f;
   for (int64_t j0 = 0; j0 < h; j0 += kChunk) {
-    float t[kChunk];
-    for (int64_t l = 0; l < kChunk; ++l) t[l] = base_b[j0 + l];
-    for (int64_t i = 0; i < nd; ++i) {
-      const float c = a0_b[dk[i]];
-      const float* __restrict w = w1t + static_cast<int64_t>(dk[i]) * h + j0;
-      for (int64_t l = 0; l < kChunk; ++l) t[l] -= c * w[l];
+    float t[kRows][kChunk];
+    for (int64_t r = 0; r < kRows; ++r) {
+      for (int64_t l = 0; l < kChunk; ++l) t[r][l] = base_b[r * h + j0 + l];
     }
-    for (int64_t l = 0; l < kChunk; ++l) t[l] = tanh_one(t[l]);
-    for (int64_t o = 0; o < out_dim; ++o) sums[o] += dot_chunk(t, wm + o * h + j0);
+    for (int64_t i = 0; i < nd; ++i) {
+      const float* __restrict w = w1t + static_cast<int64_t>(dk[i]) * h + j0;
+      for (int64_t r = 0; r < kRows; ++r) {
+        const float c = a0_b[r * h + dk[i]];
+        for (int64_t l = 0; l < kChunk; ++l) t[r][l] -= c * w[l];
+      }
+    }
+    for (int64_t r = 0; r < kRows; ++r) {
+      for (int64_t l = 0; l < kChunk; ++l) t[r][l] = tanh_one(t[r][l]);
+    }
+    for (int64_t o = 0; o < out_dim; ++o) {
+      for (int64_t r = 0; r < kRows; ++r) sums[r * out_dim + o] += dot_chunk(t[r], wm + o * h + j0);
+    }
   }
 }
+
+// Rows per block of the blocked path: four rows of a 64-unit block are 16 of AVX-512's 32
+// registers; AVX2's 16 hold one row's 8 and the temporaries, so the other builds block none.
+#if defined(__AVX512F__)
+constexpr int64_t kRowBlock = 4;
+#else
+constexpr int64_t kRowBlock = 1;
+#endif
 
 void mc_head_impl(const float* base, const float* a0, int64_t b_rows, int64_t h, const float* w1t,
                   const int32_t* drop_idx, const int64_t* drop_off, int64_t k_samples, const float* w_out,
                   const float* mask_last, const float* b_out, int64_t out_dim, float* out) {
   Buffer<float> acc(static_cast<size_t>(h));
   Buffer<float> wm(static_cast<size_t>(out_dim * h));
-  Buffer<float> sums(static_cast<size_t>(out_dim));
+  Buffer<float> sums(static_cast<size_t>(kRowBlock * out_dim));
   float* a = acc.data();
   const bool blocked = h % kChunk == 0;
   for (int64_t k = 0; k < k_samples; ++k) {
@@ -78,14 +99,26 @@ void mc_head_impl(const float* base, const float* a0, int64_t b_rows, int64_t h,
     for (int64_t o = 0; o < out_dim; ++o) mul_into(wm.data() + o * h, w_out + o * h, m, h);
     const int32_t* dk = drop_idx + drop_off[k];
     const int64_t nd = drop_off[k + 1] - drop_off[k];
-    for (int64_t b = 0; b < b_rows; ++b) {
+    int64_t b = 0;
+    if (blocked) {
+      // Rows b..b+n-1 are adjacent in base, a0 and out.
+      const auto finish = [&](int64_t n) {
+        float* o_kb = out + (k * b_rows + b) * out_dim;
+        for (int64_t o = 0; o < n * out_dim; ++o) o_kb[o] = sums[o] + b_out[o % out_dim];
+      };
+      for (; b + kRowBlock <= b_rows; b += kRowBlock) {
+        head_rows_blocked<kRowBlock>(base + b * h, a0 + b * h, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
+        finish(kRowBlock);
+      }
+      for (; b < b_rows; ++b) {
+        head_rows_blocked<1>(base + b * h, a0 + b * h, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
+        finish(1);
+      }
+      continue;
+    }
+    for (; b < b_rows; ++b) {
       const float* a0_b = a0 + b * h;
       float* o_kb = out + (k * b_rows + b) * out_dim;
-      if (blocked) {
-        head_row_blocked(base + b * h, a0_b, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
-        for (int64_t o = 0; o < out_dim; ++o) o_kb[o] = sums[o] + b_out[o];
-        continue;
-      }
       std::memcpy(a, base + b * h, static_cast<size_t>(h) * sizeof(float));
       // Remove the dropped units' contributions: W (m * x) = W x - W[:, D] x[D] (scale folded in a0).
       for (int64_t i = 0; i < nd; ++i) sub_scaled(a, w1t + static_cast<int64_t>(dk[i]) * h, a0_b[dk[i]], h);
