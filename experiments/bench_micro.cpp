@@ -13,12 +13,18 @@
 #include "framework/loop.h"
 #include "framework/runtime.h"
 #include "framework/seeding.h"
+#include "models/kernels/dense.h"
+#include "models/kernels/isa.h"
+#include "models/kernels/mc_head.h"
 
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include <cstring>
 #include <map>
 #include <memory>
+#include <random>
+#include <vector>
 
 namespace {
 
@@ -193,6 +199,124 @@ BENCHMARK_CAPTURE(BM_LearnStep, none, std::string("none"));
 BENCHMARK_CAPTURE(BM_LearnStep, fixed5, std::string("fixed5"));
 BENCHMARK_CAPTURE(BM_LearnStep, adaptive, std::string("adaptive"));
 BENCHMARK_CAPTURE(BM_LearnStep, adaptive_unnorm, std::string("adaptive-unnorm"));
+
+// The two kernels of V's K-sample pass at the shapes of a rollout step's greedy Q (64 rows =
+// B states x 2 actions, H = 256, K = 10, p = 0.05), apart from the dispatch around them, and the
+// core's own FMA and division rates: how far each kernel is from what the core can do.
+void BM_KernelDenseAffine(benchmark::State& state) {
+  // The shared product base = W1 a0 + b1: [64, 256] x [256, 256].
+  const int64_t rows = 64, h = 256;
+  if (!ar::kernels::dense_affine_takes(h)) {
+    state.SkipWithError("no AVX-512F/VL on this CPU (or AR_KERNEL_ISA caps it): dense_affine declines");
+    return;
+  }
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<float> x(rows * h), wt(h * h), bias(h), y(rows * h);
+  for (auto* v : {&x, &wt, &bias}) {
+    for (float& e : *v) e = u(rng);
+  }
+  for (auto _ : state) {
+    ar::kernels::dense_affine(x.data(), rows, h, wt.data(), bias.data(), h, y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * rows * h * h, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+}
+BENCHMARK(BM_KernelDenseAffine);
+
+void BM_KernelMcHead(benchmark::State& state) {
+  // The head after the shared product: per (sample, row) the dropped units' corrections, 256
+  // tanh and the output dot product.
+  const int64_t rows = 64, h = 256, k = kParticles;
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::bernoulli_distribution drop(0.05);
+  std::vector<float> base(rows * h), a0(rows * h), w1t(h * h), w_out(h), mask(k * h), b_out(1), out(k * rows);
+  for (auto* v : {&base, &a0, &w1t, &w_out, &b_out}) {
+    for (float& e : *v) e = u(rng);
+  }
+  for (float& m : mask) m = drop(rng) ? 0.0f : 1.0f / 0.95f;
+  std::vector<int32_t> idx;
+  std::vector<int64_t> off(k + 1, 0);
+  for (int64_t s = 0; s < k; ++s) {
+    for (int64_t j = 0; j < h; ++j) {
+      if (drop(rng)) idx.push_back(static_cast<int32_t>(j));
+    }
+    off[s + 1] = static_cast<int64_t>(idx.size());
+  }
+  for (auto _ : state) {
+    ar::kernels::mc_dropout_head(base.data(), a0.data(), rows, h, w1t.data(), idx.data(), off.data(), k,
+                                 w_out.data(), mask.data(), b_out.data(), 1, out.data());
+    benchmark::DoNotOptimize(out.data());
+  }
+  const double row_samples = static_cast<double>(rows * k);
+  state.counters["row_samples/s"] = benchmark::Counter(row_samples, benchmark::Counter::kIsIterationInvariantRate,
+                                                       benchmark::Counter::kIs1000);
+  // Multiply-adds of the corrections and the dot product, plus 256 divisions in the tanh.
+  state.counters["dropped_per_sample"] = static_cast<double>(idx.size()) / static_cast<double>(k);
+  state.counters["tanh/s"] = benchmark::Counter(row_samples * h, benchmark::Counter::kIsIterationInvariantRate,
+                                                benchmark::Counter::kIs1000);
+}
+BENCHMARK(BM_KernelMcHead);
+
+typedef float V16f __attribute__((vector_size(64)));
+
+// 16 independent chains of 512-bit multiply-adds: the core's FMA throughput (64 FLOP per cycle
+// with two full-width FMA pipes).
+__attribute__((target("avx512f,fma"), noipa)) float fma_chains(int64_t iters, float a, float b) {
+  V16f acc[16];
+  for (int c = 0; c < 16; ++c) acc[c] = V16f{} + static_cast<float>(c);
+  const V16f va = V16f{} + a, vb = V16f{} + b;
+  for (int64_t i = 0; i < iters; ++i) {
+    for (int c = 0; c < 16; ++c) acc[c] = acc[c] * va + vb;
+  }
+  V16f sum{};
+  for (int c = 0; c < 16; ++c) sum += acc[c];
+  float out = 0;
+  for (int l = 0; l < 16; ++l) out += sum[l];
+  return out;
+}
+
+// 8 independent chains of 512-bit divisions: the division throughput that bounds the tanh (one
+// division per 16 units).
+__attribute__((target("avx512f"), noipa)) float div_chains(int64_t iters, float a) {
+  V16f acc[8];
+  for (int c = 0; c < 8; ++c) acc[c] = V16f{} + (1.0f + static_cast<float>(c));
+  const V16f va = V16f{} + a;
+  for (int64_t i = 0; i < iters; ++i) {
+    for (int c = 0; c < 8; ++c) acc[c] = va / acc[c];
+  }
+  V16f sum{};
+  for (int c = 0; c < 8; ++c) sum += acc[c];
+  float out = 0;
+  for (int l = 0; l < 16; ++l) out += sum[l];
+  return out;
+}
+
+void BM_CoreFmaPeak(benchmark::State& state) {
+  if (std::strcmp(ar::kernels::active_isa(), "avx512") != 0) {
+    state.SkipWithError("the kernels do not run AVX-512 here");
+    return;
+  }
+  const int64_t iters = 1 << 16;
+  for (auto _ : state) benchmark::DoNotOptimize(fma_chains(iters, 0.999f, 0.001f));
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * 16 * 16 * iters, benchmark::Counter::kIsIterationInvariantRate,
+                                                 benchmark::Counter::kIs1000);
+}
+BENCHMARK(BM_CoreFmaPeak);
+
+void BM_CoreDivPeak(benchmark::State& state) {
+  if (std::strcmp(ar::kernels::active_isa(), "avx512") != 0) {
+    state.SkipWithError("the kernels do not run AVX-512 here");
+    return;
+  }
+  const int64_t iters = 1 << 14;
+  for (auto _ : state) benchmark::DoNotOptimize(div_chains(iters, 1.0001f));
+  state.counters["divisions/s"] = benchmark::Counter(16.0 * 8 * iters, benchmark::Counter::kIsIterationInvariantRate,
+                                                     benchmark::Counter::kIs1000);
+}
+BENCHMARK(BM_CoreDivPeak);
 
 void BM_GemmCeiling(benchmark::State& state) {
   // One core's float32 GEMM rate on a large square product: the FLOP ceiling of docs/performance.md.

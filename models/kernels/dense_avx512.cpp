@@ -1,9 +1,9 @@
 // The dense affine kernel, avx512 build only (compiled with -mavx512f -mavx512vl -mfma; called
-// only when the CPU has AVX-512F and VL, see dispatch.cpp). Register blocks of 4 rows x 64
-// columns (16 zmm accumulators): per input unit 4 weight loads and 4 broadcasts feed 16 FMAs.
-#include "models/kernels/builds.h"
-
+// only when the CPU has AVX-512F and VL, see dispatch.cpp). Register blocks of 8 rows x 32
+// columns (16 zmm accumulators): per input unit 2 weight loads and 8 broadcasts feed 16 FMAs.
 #include <cstring>
+
+#include "models/kernels/builds.h"
 
 namespace {
 
@@ -37,21 +37,43 @@ inline void block(const float* __restrict x, int64_t in, const float* __restrict
   }
 }
 
-template <int64_t kVecs>
-inline void column_block(const float* x, int64_t rows, int64_t in, const float* wt, int64_t out, const float* bias,
-                         float* y, int64_t c0) {
+// The rows of one column panel in blocks of kRows, the last 1..kRows-1 rows as one smaller block
+// (one row alone would load each weight vector for a single FMA). Every row's sum runs over the
+// inputs in the same order in any block.
+template <int64_t kRows, int64_t kVecs>
+inline void tail_block(const float* x, int64_t left, int64_t in, const float* wt, int64_t out,
+                       const float* bias, float* y, int64_t r0, int64_t c0) {
+  if constexpr (kRows > 1) {
+    if (left == kRows - 1) {
+      block<kRows - 1, kVecs>(x, in, wt, out, bias, y, r0, c0);
+    } else {
+      tail_block<kRows - 1, kVecs>(x, left, in, wt, out, bias, y, r0, c0);
+    }
+  }
+}
+
+// Panels of 32 output columns: the panel's weights (in x 32 floats, 32 KB at in = 256) stay in
+// the 48 KB L1 while every row block passes over them; 8 rows x 2 vectors are 16 accumulators.
+// At V's shared product ([64, 256] x [256, 256]) this ran 223 GFLOP/s against 172 for the 64-column
+// panels of 4 rows before (BM_KernelDenseAffine; the core's FMA rate, BM_CoreFmaPeak, 233).
+constexpr int64_t kPanelRows = 8, kPanelVecs = 2;
+
+template <int64_t kRows, int64_t kVecs>
+inline void column_block(const float* x, int64_t rows, int64_t in, const float* wt, int64_t out,
+                         const float* bias, float* y, int64_t c0) {
   int64_t r0 = 0;
-  for (; r0 + 4 <= rows; r0 += 4) block<4, kVecs>(x, in, wt, out, bias, y, r0, c0);
-  for (; r0 < rows; ++r0) block<1, kVecs>(x, in, wt, out, bias, y, r0, c0);
+  for (; r0 + kRows <= rows; r0 += kRows) block<kRows, kVecs>(x, in, wt, out, bias, y, r0, c0);
+  if (r0 < rows) tail_block<kRows, kVecs>(x, rows - r0, in, wt, out, bias, y, r0, c0);
 }
 
 }  // namespace
 
 namespace ar::kernels {
-void dense_affine_avx512(const float* x, int64_t rows, int64_t in, const float* wt, const float* bias, int64_t out,
-                         float* y) {
+void dense_affine_avx512(const float* x, int64_t rows, int64_t in, const float* wt, const float* bias,
+                         int64_t out, float* y) {
   int64_t c0 = 0;
-  for (; c0 + 64 <= out; c0 += 64) column_block<4>(x, rows, in, wt, out, bias, y, c0);
-  for (; c0 + 16 <= out; c0 += 16) column_block<1>(x, rows, in, wt, out, bias, y, c0);
+  for (; c0 + 16 * kPanelVecs <= out; c0 += 16 * kPanelVecs)
+    column_block<kPanelRows, kPanelVecs>(x, rows, in, wt, out, bias, y, c0);
+  for (; c0 + 16 <= out; c0 += 16) column_block<4, 1>(x, rows, in, wt, out, bias, y, c0);
 }
 }  // namespace ar::kernels

@@ -77,10 +77,27 @@ inline void head_rows_blocked(const float* __restrict base_b, const float* __res
   }
 }
 
-// Rows per block of the blocked path: four rows of a 64-unit block are 16 of AVX-512's 32
-// registers; AVX2's 16 hold one row's 8 and the temporaries, so the other builds block none.
+// The last 1..kRows-1 rows of a sample as one block.
+template <int64_t kRows>
+inline void head_tail_blocked(int64_t left, const float* __restrict base_b, const float* __restrict a0_b, int64_t h,
+                              const float* __restrict w1t, const int32_t* __restrict dk, int64_t nd,
+                              const float* __restrict wm, int64_t out_dim, float* __restrict sums) {
+  if constexpr (kRows > 1) {
+    if (left == kRows - 1) {
+      head_rows_blocked<kRows - 1>(base_b, a0_b, h, w1t, dk, nd, wm, out_dim, sums);
+    } else {
+      head_tail_blocked<kRows - 1>(left, base_b, a0_b, h, w1t, dk, nd, wm, out_dim, sums);
+    }
+  }
+}
+
+// Rows per block of the blocked path, the fastest of 1-8 at V's shapes (BM_KernelMcHead: 64 rows,
+// H = 256, K = 10). AVX-512: 6 (61.6 us against 74.9 one row at a time and 68.8 for 4; 7 and 8
+// spill too much); AVX2: 3 (144 us against 162 one at a time). The generic build keeps one.
 #if defined(__AVX512F__)
-constexpr int64_t kRowBlock = 4;
+constexpr int64_t kRowBlock = 6;
+#elif defined(__AVX2__)
+constexpr int64_t kRowBlock = 3;
 #else
 constexpr int64_t kRowBlock = 1;
 #endif
@@ -110,9 +127,10 @@ void mc_head_impl(const float* base, const float* a0, int64_t b_rows, int64_t h,
         head_rows_blocked<kRowBlock>(base + b * h, a0 + b * h, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
         finish(kRowBlock);
       }
-      for (; b < b_rows; ++b) {
-        head_rows_blocked<1>(base + b * h, a0 + b * h, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
-        finish(1);
+      if (b < b_rows) {
+        const int64_t left = b_rows - b;
+        head_tail_blocked<kRowBlock>(left, base + b * h, a0 + b * h, h, w1t, dk, nd, wm.data(), out_dim, sums.data());
+        finish(left);
       }
       continue;
     }

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
@@ -33,6 +34,29 @@ TEST(DenseAffine, MatchesAPlainReference) {
         ASSERT_NEAR(y[r * c.out + o], ref, 1e-5 * (1.0 + std::sqrt(static_cast<double>(c.in))))
             << "rows " << c.rows << " in " << c.in << " out " << c.out << " at (" << r << ", " << o << ")";
       }
+    }
+  }
+}
+
+TEST(DenseAffine, ARowGetsTheSameBitsAloneAsInABatch) {
+  // Row blocks of 8 and every smaller tail (batches of 1-17 rows) must each keep a row's order
+  // of operations, so that a result does not depend on the batch the row is in.
+  if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
+  const int64_t in = 40, out = 80, max_rows = 17;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  std::vector<float> x(max_rows * in), wt(in * out), bias(out);
+  for (auto* v : {&x, &wt, &bias}) {
+    for (float& e : *v) e = u(rng);
+  }
+  for (int64_t rows = 1; rows <= max_rows; ++rows) {
+    std::vector<float> all(rows * out);
+    ASSERT_TRUE(dense_affine(x.data(), rows, in, wt.data(), bias.data(), out, all.data()));
+    for (int64_t r = 0; r < rows; ++r) {
+      std::vector<float> one(out);
+      ASSERT_TRUE(dense_affine(x.data() + r * in, 1, in, wt.data(), bias.data(), out, one.data()));
+      EXPECT_EQ(std::memcmp(one.data(), all.data() + r * out, out * sizeof(float)), 0)
+          << "row " << r << " of a batch of " << rows;
     }
   }
 }

@@ -70,7 +70,7 @@ TEST(McHead, EveryBuildMatchesAPlainReference) {
 // Every row must get the same bits as when it is the only row, so that a result does not depend
 // on the batch the row is in (a kernel that blocks rows must keep each row's order of operations).
 void check_rows_alone(decltype(&mc_head_generic) build, const char* name, int64_t h) {
-  const int64_t b = 5, k = 3, out = 2;
+  const int64_t b = 13, k = 3, out = 2;  // full row blocks (3 in AVX2, 6 in AVX-512) and a tail
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   std::vector<float> base(b * h), a0(b * h), w1t(h * h), w_out(out * h), mask(k * h, 1.25f), b_out(out);
