@@ -730,7 +730,6 @@ std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& s
   shard.validate();
   std::vector<size_t> order(specs.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  if (shard.whole()) return order;
   std::vector<double> c(specs.size());
   for (size_t i = 0; i < specs.size(); ++i) {
     c[i] = cost(specs[i]);
@@ -828,9 +827,11 @@ std::string missing_runs_report(const std::vector<RunRecord>& records) {
 std::vector<RunRecord> run_comparison(const std::vector<RunSpec>& specs, const ComparisonOptions& options,
                                       const RunFunction& run) {
   check_comparison_options(options);
-  const auto cost = options.cost ? options.cost : [](const RunSpec& s) {
-    return estimated_run_cost(rollout_options_from_label(s.strategy));
-  };
+  // Unset, a whole sweep keeps the order of specs (its labels need not name rules); shards need
+  // an estimate to partition by.
+  std::function<double(const RunSpec&)> cost = options.cost;
+  if (!cost && options.shard.whole()) cost = [](const RunSpec&) { return 1.0; };
+  if (!cost) cost = [](const RunSpec& s) { return estimated_run_cost(rollout_options_from_label(s.strategy)); };
   const std::vector<size_t> share = shard_runs(specs, options.shard, cost);
   std::vector<RunRecord> records(specs.size());
   for (size_t i = 0; i < specs.size(); ++i) records[i].spec = specs[i];

@@ -70,7 +70,9 @@ double estimated_run_cost(const RolloutOptions& rollout);
 /// The indices of `specs` that shard `shard` runs, in the order it runs them: a greedy
 /// longest-first partition by `cost` (each spec, dearest first, goes to the shard with the least
 /// total so far; ties by position and shard index), so every shard computes the same partition
-/// on its own. The whole sweep (count 1) is every index in order.
+/// on its own. The whole sweep (count 1) is every index, dearest first: with several jobs the
+/// last runs to start are then the cheapest, and no job idles long while another finishes an
+/// expensive run (a run's result does not depend on when it runs).
 std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& shard,
                                const std::function<double(const RunSpec&)>& cost);
 
@@ -217,8 +219,9 @@ struct ComparisonOptions {
   /// together finish together whatever the cost estimate got wrong. Needs the folder claimed
   /// with FolderAccess::kShared when count > 1.
   Shard shard;
-  /// The cost estimate of the partition; when unset, estimated_run_cost of
-  /// rollout_options_from_label(strategy) (default particles and cap: pass the main's own).
+  /// The cost estimate of the partition and of the order of runs (dearest first, shard_runs);
+  /// when unset, shards use estimated_run_cost of rollout_options_from_label(strategy) (default
+  /// particles and cap: pass the main's own) and a whole sweep runs in the order of specs.
   std::function<double(const RunSpec&)> cost;
 };
 

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
@@ -401,9 +403,15 @@ TEST(Shard, RunsArePartitionedOnceEachAndBalancedByCost) {
     // Longest-first greedy: no shard exceeds the mean load by more than the dearest run.
     EXPECT_LE(worst, total / static_cast<double>(n) + 13.0 + 1e-9) << n;
   }
+  // The whole sweep: every run, dearest first, ties in the order of specs.
   std::vector<size_t> all(specs.size());
   for (size_t k = 0; k < all.size(); ++k) all[k] = k;
+  std::stable_sort(all.begin(), all.end(), [&](size_t a, size_t b) { return cost(specs[a]) > cost(specs[b]); });
   EXPECT_EQ(shard_runs(specs, Shard{}, cost), all);
+  EXPECT_EQ(specs[all.front()].strategy, "s7");
+  EXPECT_EQ(specs[all.front()].seed, 0u);
+  EXPECT_EQ(specs[all.back()].strategy, "s0");
+  EXPECT_EQ(specs[all.back()].seed, 19u);
   EXPECT_THROW(shard_runs(specs, Shard{0, 2}, [](const RunSpec&) { return 0.0; }), std::invalid_argument);
   // The estimate: one rollout step costs 0.6 of an env step; rules with a cap are bounded by it.
   EXPECT_DOUBLE_EQ(estimated_run_cost(RolloutOptions().strategy("none")), 1.0);
