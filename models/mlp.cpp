@@ -518,7 +518,7 @@ struct MlpImpl::HostPass {
 
 bool MlpImpl::host_takes(const torch::Tensor& x) const {
   // A strided x would take other branches on the torch path (fast_affine refuses it): decline.
-  if (!host_training() || x.dim() != 2 || x.size(0) < 1 || !x.device().is_cpu() || !x.is_contiguous()) return false;
+  if (!host_training() || x.dim() != 2 || x.size(0) < 1 || !host_readable(x)) return false;
   return host_readable(weights_, biases_);
 }
 

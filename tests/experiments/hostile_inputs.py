@@ -226,8 +226,9 @@ def main():
                 try:
                     inode = os.stat(os.path.join(out, ".lock")).st_ino
                     with open("/proc/locks") as f:
-                        held = any(l.split()[1] == "FLOCK" and l.split()[4] == str(holder.pid) and
-                                   l.split()[5].endswith(f":{inode}") for l in f if len(l.split()) > 5)
+                        rows = (line.split() for line in f)
+                        held = any(len(w) > 5 and w[1] == "FLOCK" and w[4] == str(holder.pid) and
+                                   w[5].endswith(f":{inode}") for w in rows)
                 except FileNotFoundError:
                     pass
                 if not held:
