@@ -3,10 +3,12 @@
 #include "models/state.h"
 
 #include "agents/agent_util.h"
+#include "models/kernels/elementwise.h"
 #include "models/training.h"
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -83,15 +85,46 @@ torch::Tensor VLearningAgent::q_values(const torch::Tensor& states, at::Generato
     os << "VLearningAgent::q_values: states " << states.sizes() << " are invalid; expected [B, " << state_dim_ << "]";
     throw std::invalid_argument(os.str());
   }
-  const int64_t b = states.size(0), n = n_actions_, k = rollout_->options().particles_;
-  // Every (state, action) pair as one row: [B * n, D] and [B * n, n].
-  const torch::Tensor s = states.unsqueeze(1).expand({b, n, state_dim_}).reshape({b * n, state_dim_});
-  const torch::Tensor a = torch::eye(n).repeat({b, 1});  // one-hot rows 0..n-1, B times
+  const int64_t b = states.size(0), n = n_actions_, k = rollout_->options().particles_, d = state_dim_;
+  // Every (state, action) pair as one row: s [B * n, D] (each state n times) and a [B * n, n]
+  // (one-hot rows 0..n-1, B times). Plain copies in host loops: the torch ops (expand, reshape,
+  // eye, repeat) cost more dispatch than these few hundred floats.
+  const bool host = states.scalar_type() == torch::kFloat32 && states.device().is_cpu();
+  const torch::Tensor sc = host ? states.contiguous() : states;
+  torch::Tensor s, a;
+  if (host) {
+    s = torch::empty({b * n, d});
+    a = torch::zeros({b * n, n});
+    const float* in = sc.data_ptr<float>();
+    float* sp = s.data_ptr<float>();
+    float* ap = a.data_ptr<float>();
+    for (int64_t i = 0; i < b; ++i) {
+      for (int64_t j = 0; j < n; ++j) {
+        std::copy(in + i * d, in + (i + 1) * d, sp + (i * n + j) * d);
+        ap[(i * n + j) * n + j] = 1.0f;
+      }
+    }
+  } else {
+    s = states.unsqueeze(1).expand({b, n, d}).reshape({b * n, d});
+    a = torch::eye(n).repeat({b, 1});
+  }
   const torch::Tensor s_next = model_->dynamics().predict_mc(s, a, k, gen).mean;
   const torch::Tensor r = model_->reward()->predict(s, a, s_next);
   torch::Tensor v = value_->samples(s_next, k, gen).mean(0);
-  if (config_.terminal_aware_q) v = v * terminal_(s_next).logical_not().to(torch::kFloat32);
-  return (r + config_.gamma * v).view({b, n});
+  const torch::Tensor term = config_.terminal_aware_q ? terminal_(s_next) : torch::Tensor();
+  const bool host_q = host && r.scalar_type() == torch::kFloat32 && v.scalar_type() == torch::kFloat32 &&
+                      r.numel() == b * n && v.numel() == b * n &&
+                      (!term.defined() || (term.scalar_type() == torch::kBool && term.numel() == b * n));
+  if (!host_q) {
+    if (term.defined()) v = v * term.logical_not().to(torch::kFloat32);
+    return (r + config_.gamma * v).view({b, n});
+  }
+  // r + gamma * (v * alive) as the torch ops round it (kernels::q_assemble), without their dispatch.
+  const torch::Tensor rc = r.contiguous(), vc = v.contiguous(), tc = term.defined() ? term.contiguous() : term;
+  torch::Tensor q = torch::empty({b, n});
+  kernels::q_assemble(rc.data_ptr<float>(), vc.data_ptr<float>(), tc.defined() ? tc.data_ptr<bool>() : nullptr,
+                      static_cast<float>(config_.gamma), b * n, q.data_ptr<float>());
+  return q;
 }
 
 torch::Tensor VLearningAgent::greedy(const torch::Tensor& states) { return q_values(states).argmax(1); }

@@ -253,7 +253,7 @@ void BM_KernelMcHead(benchmark::State& state) {
   const double row_samples = static_cast<double>(rows * k);
   state.counters["row_samples/s"] = benchmark::Counter(row_samples, benchmark::Counter::kIsIterationInvariantRate,
                                                        benchmark::Counter::kIs1000);
-  // Multiply-adds of the corrections and the dot product, plus 256 divisions in the tanh.
+  // The mean number of dropped units per sample, each a correction of 256 multiply-adds per row.
   state.counters["dropped_per_sample"] = static_cast<double>(idx.size()) / static_cast<double>(k);
   state.counters["tanh/s"] = benchmark::Counter(row_samples * h, benchmark::Counter::kIsIterationInvariantRate,
                                                 benchmark::Counter::kIs1000);

@@ -738,6 +738,14 @@ std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& s
                                   " is " + std::to_string(c[i]) + "; expected a finite value > 0");
     }
   }
+  if (shard.whole()) {
+    // Seed by seed, so that a stopped sweep leaves every strategy within one seed of the others,
+    // and within a seed dearest first, so that the sweep ends on its cheapest runs.
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return specs[a].seed != specs[b].seed ? specs[a].seed < specs[b].seed : c[a] > c[b];
+    });
+    return order;
+  }
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return c[a] > c[b]; });
   std::vector<double> load(static_cast<size_t>(shard.count), 0.0);
   std::vector<size_t> mine;

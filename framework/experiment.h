@@ -70,9 +70,10 @@ double estimated_run_cost(const RolloutOptions& rollout);
 /// The indices of `specs` that shard `shard` runs, in the order it runs them: a greedy
 /// longest-first partition by `cost` (each spec, dearest first, goes to the shard with the least
 /// total so far; ties by position and shard index), so every shard computes the same partition
-/// on its own. The whole sweep (count 1) is every index, dearest first: with several jobs the
-/// last runs to start are then the cheapest, and no job idles long while another finishes an
-/// expensive run (a run's result does not depend on when it runs).
+/// on its own. The whole sweep (count 1) is every index seed by seed (ascending), each seed's
+/// runs dearest first (ties by position): a stopped sweep leaves every strategy within one seed
+/// of the others, and with several jobs the sweep ends on its cheapest runs, so no job idles
+/// long while another finishes an expensive one (a run's result does not depend on when it runs).
 std::vector<size_t> shard_runs(const std::vector<RunSpec>& specs, const Shard& shard,
                                const std::function<double(const RunSpec&)>& cost);
 
@@ -219,7 +220,7 @@ struct ComparisonOptions {
   /// together finish together whatever the cost estimate got wrong. Needs the folder claimed
   /// with FolderAccess::kShared when count > 1.
   Shard shard;
-  /// The cost estimate of the partition and of the order of runs (dearest first, shard_runs);
+  /// The cost estimate of the partition and of the order of runs (shard_runs);
   /// when unset, shards use estimated_run_cost of rollout_options_from_label(strategy) (default
   /// particles and cap: pass the main's own) and a whole sweep runs in the order of specs.
   std::function<double(const RunSpec&)> cost;

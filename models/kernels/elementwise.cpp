@@ -37,6 +37,15 @@ void denormalize_add(const float* x, int64_t rows, int64_t d, const float* sd, c
   }
 }
 
+void q_assemble(const float* r, const float* v, const bool* terminal, float gamma, int64_t n, float* out) {
+  if (terminal == nullptr) {
+    for (int64_t i = 0; i < n; ++i) out[i] = r[i] + gamma * v[i];
+    return;
+  }
+  // v * 0 (not 0): a non-finite v stays NaN, as in torch.
+  for (int64_t i = 0; i < n; ++i) out[i] = r[i] + gamma * (v[i] * (terminal[i] ? 0.0f : 1.0f));
+}
+
 bool column_sum_takes(int64_t rows, int64_t cols) { return cols > 0 && cols % 32 == 0 && rows >= 1 && rows < 4096; }
 
 void column_sum(const float* x, int64_t rows, int64_t cols, float* out) {

@@ -25,6 +25,13 @@ void normalize_concat(const Columns* parts, int64_t n_parts, int64_t rows, const
 void denormalize_add(const float* x, int64_t rows, int64_t d, const float* sd, const float* mean, const float* base,
                      float* out);
 
+/// Q(s, a) from its parts: out[i] = r[i] + gamma * (v[i] * alive[i]), where alive[i] is 0 for a
+/// terminal row and 1 otherwise (terminal null: every row alive), each product and sum rounded
+/// on its own. Bit for bit r + gamma * (v * terminal.logical_not().to(kFloat32)) in torch, gamma
+/// rounded to float as torch rounds a double scalar for a float tensor (and r + gamma * v
+/// without the terminal term: multiplying by 1 is exact). r, v, out: [n]; terminal: [n] or null.
+void q_assemble(const float* r, const float* v, const bool* terminal, float gamma, int64_t n, float* out);
+
 /// Whether column_sum reproduces torch's x.sum(0) for a dense [rows, cols] float32 array:
 /// cols a positive multiple of 32 (libtorch sums those 32 columns at a time, each column in the
 /// order below) and 1 <= rows < 4096. Other shapes: use torch.

@@ -1,5 +1,5 @@
-// Body of the MC-dropout head kernel, included by mc_head_avx2.cpp and mc_head_generic.cpp (see
-// mc_head.h for the contract). Internal linkage only, so the two builds never merge at link time.
+// Body of the MC-dropout head kernel, included by mc_head_avx512.cpp, mc_head_avx2.cpp and
+// mc_head_generic.cpp (see mc_head.h for the contract). Internal linkage only, so the two builds never merge at link time.
 // The inner loops run over one contiguous hidden row and have no branches: the compiler
 // vectorises them.
 #include "models/kernels/buffer.inc"
@@ -45,8 +45,9 @@ inline float dot_chunk(const float* __restrict x, const float* __restrict y) {
   return ((part[0] + part[4]) + (part[1] + part[5])) + ((part[2] + part[6]) + (part[3] + part[7]));
 }
 
-// kRows rows of one sample: hidden units in blocks of kChunk that stay in registers from the base
-// value through the dropped-unit corrections and the tanh to the output dot products. Each row
+// kRows rows of one sample: hidden units in blocks of kChunk, carried from the base value through
+// the dropped-unit corrections and the tanh to the output dot products (in registers where they
+// fit: one AVX2 row, four AVX-512 rows; the rest spill to the stack, which stays in L1). Each row
 // gets exactly the operations, in the same order, that it gets alone (kRows = 1); several rows
 // give the core independent chains to overlap (the corrections are one dependent chain of nd
 // multiply-adds per block, the tanh a chain ending in a division) and share each loaded row of

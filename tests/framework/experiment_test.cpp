@@ -403,11 +403,23 @@ TEST(Shard, RunsArePartitionedOnceEachAndBalancedByCost) {
     // Longest-first greedy: no shard exceeds the mean load by more than the dearest run.
     EXPECT_LE(worst, total / static_cast<double>(n) + 13.0 + 1e-9) << n;
   }
-  // The whole sweep: every run, dearest first, ties in the order of specs.
-  std::vector<size_t> all(specs.size());
-  for (size_t k = 0; k < all.size(); ++k) all[k] = k;
-  std::stable_sort(all.begin(), all.end(), [&](size_t a, size_t b) { return cost(specs[a]) > cost(specs[b]); });
+  // The whole sweep: seed by seed, each seed's runs dearest first, ties in the order of specs.
+  const std::vector<size_t> by_cost = {7, 5, 4, 3, 2, 6, 1, 0};  // costs 13, 7, 4, 2.8, 2.2, 2, 1.6, 1
+  std::vector<size_t> all;
+  for (size_t seed = 0; seed < 20; ++seed) {
+    for (size_t k : by_cost) all.push_back(seed * costs.size() + k);
+  }
   EXPECT_EQ(shard_runs(specs, Shard{}, cost), all);
+  // Specs given strategy by strategy still run seed by seed.
+  std::vector<RunSpec> by_strategy;
+  for (size_t k = 0; k < costs.size(); ++k)
+    for (uint64_t seed = 0; seed < 20; ++seed) by_strategy.push_back({"s" + std::to_string(k), seed});
+  const auto order = shard_runs(by_strategy, Shard{}, cost);
+  ASSERT_EQ(order.size(), by_strategy.size());
+  for (size_t i = 0; i < order.size(); ++i) {
+    EXPECT_EQ(by_strategy[order[i]].seed, i / costs.size()) << i;
+    EXPECT_EQ(by_strategy[order[i]].strategy, "s" + std::to_string(by_cost[i % costs.size()])) << i;
+  }
   EXPECT_EQ(specs[all.front()].strategy, "s7");
   EXPECT_EQ(specs[all.front()].seed, 0u);
   EXPECT_EQ(specs[all.back()].strategy, "s0");

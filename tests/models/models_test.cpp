@@ -1,11 +1,14 @@
 // DynamicsModel, RewardModel and ValueModel: shapes, normalization, MC statistics, options.
 #include "framework/seeding.h"
+#include "models/kernels/elementwise.h"
 #include "models/models.h"
 #include "models/normalizer.h"
 #include "models/training.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+
+#include <limits>
 
 namespace ar {
 namespace {
@@ -114,6 +117,32 @@ TEST(Normalizer, HostLoopsEqualTorchsOpsBitForBitAndAutogradStillFollows) {
   n->add_denormalized(base, n->normalize(xg)).sum().backward();
   ASSERT_TRUE(xg.grad().defined());
   EXPECT_TRUE(torch::allclose(xg.grad(), torch::ones_like(x)));
+}
+
+TEST(Kernels, QAssembleEqualsTorchsOpsBitForBit) {
+  // Q = r + gamma * (v * alive) as VLearningAgent::q_values computed it with torch ops, on values
+  // whose roundings differ between one rounding and two (and a NaN, an inf and a -0 in v).
+  at::Generator g = make_generator(9);
+  const int64_t n = 4096;
+  torch::Tensor r = torch::randn({n}, g) * 50, v = torch::randn({n}, g) * 300;
+  v[0] = std::numeric_limits<float>::quiet_NaN();
+  v[1] = std::numeric_limits<float>::infinity();
+  v[2] = -0.0f;
+  const torch::Tensor term = torch::rand({n}, g) < 0.3;
+  term[1] = true;
+  term[2] = true;
+  for (const double gamma : {0.99, 0.9, 1.0 / 3.0}) {
+    for (const bool with_term : {true, false}) {
+      const torch::Tensor vv = with_term ? v * term.logical_not().to(torch::kFloat32) : v;
+      const torch::Tensor want = r + gamma * vv;
+      torch::Tensor got = torch::empty({n});
+      kernels::q_assemble(r.data_ptr<float>(), v.data_ptr<float>(), with_term ? term.data_ptr<bool>() : nullptr,
+                          static_cast<float>(gamma), n, got.data_ptr<float>());
+      // Bitwise, so that NaN equals NaN and -0 is not 0.
+      EXPECT_TRUE(torch::equal(got.view(torch::kInt32), want.view(torch::kInt32)))
+          << "gamma " << gamma << (with_term ? " with" : " without") << " the terminal term";
+    }
+  }
 }
 
 TEST(DynamicsModel, MaskedParticlesShareTheirMaskAndBroadcastActions) {

@@ -15,7 +15,7 @@ namespace {
 
 TEST(DenseAffine, MatchesAPlainReference) {
   if (!cpu_has_avx512()) GTEST_SKIP() << "no AVX-512 on this CPU";
-  // V's shapes (rows 32 and 64, 256 x 256), a row count off the 4-row block, a width of 64 + 16.
+  // V's shapes (rows 32 and 64, 256 x 256), a row count off the 8-row block, a width of 64 + 16.
   struct Case {
     int64_t rows, in, out;
   };

@@ -69,8 +69,8 @@ TEST(McHead, EveryBuildMatchesAPlainReference) {
 
 // Every row must get the same bits as when it is the only row, so that a result does not depend
 // on the batch the row is in (a kernel that blocks rows must keep each row's order of operations).
-void check_rows_alone(decltype(&mc_head_generic) build, const char* name, int64_t h) {
-  const int64_t b = 13, k = 3, out = 2;  // full row blocks (3 in AVX2, 6 in AVX-512) and a tail
+void check_rows_alone(decltype(&mc_head_generic) build, const char* name, int64_t h, int64_t b) {
+  const int64_t k = 3, out = 2;
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-1.0f, 1.0f);
   std::vector<float> base(b * h), a0(b * h), w1t(h * h), w_out(out * h), mask(k * h, 1.25f), b_out(out);
@@ -93,7 +93,7 @@ void check_rows_alone(decltype(&mc_head_generic) build, const char* name, int64_
     for (int64_t s = 0; s < k; ++s) {
       for (int64_t o = 0; o < out; ++o) {
         EXPECT_EQ(std::memcmp(&one[s * out + o], &all[(s * b + r) * out + o], sizeof(float)), 0)
-            << name << " h " << h << " row " << r << " sample " << s << " out " << o << ": " << one[s * out + o] << " alone, "
+            << name << " h " << h << " b " << b << " row " << r << " sample " << s << " out " << o << ": " << one[s * out + o] << " alone, "
             << all[(s * b + r) * out + o] << " in the batch";
       }
     }
@@ -102,10 +102,14 @@ void check_rows_alone(decltype(&mc_head_generic) build, const char* name, int64_
 
 TEST(McHead, ARowGetsTheSameBitsAloneAsInABatch) {
   // 128: the blocked path (a multiple of its 64-unit blocks); 100: the unblocked one.
+  // Batches of 1-13 rows: full row blocks (3 in the AVX2 build, 6 in the AVX-512 one) and every
+  // tail length of both.
   for (const int64_t h : {128, 100}) {
-    check_rows_alone(mc_head_generic, "generic", h);
-    if (cpu_has_avx2_fma()) check_rows_alone(mc_head_avx2, "avx2", h);
-    if (cpu_has_avx512()) check_rows_alone(mc_head_avx512, "avx512", h);
+    for (int64_t b = 1; b <= 13; ++b) {
+      check_rows_alone(mc_head_generic, "generic", h, b);
+      if (cpu_has_avx2_fma()) check_rows_alone(mc_head_avx2, "avx2", h, b);
+      if (cpu_has_avx512()) check_rows_alone(mc_head_avx512, "avx512", h, b);
+    }
   }
 }
 
