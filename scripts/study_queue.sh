@@ -6,7 +6,8 @@
 #                                    folder lacks; refuses a folder that disagrees with it)
 #   scripts/study_queue.sh run       run the studies in queue order, niced, each from a copy of
 #                                    its script (runs/.<study>.sh), so a checkout may change
-#                                    meanwhile; stops at the first study that fails (exit >= 2)
+#                                    meanwhile; skips a study whose runs are all complete;
+#                                    stops at the first study that fails (exit >= 2)
 #   scripts/study_queue.sh save      pack every runs/<study> that holds a pinned commit
 #   scripts/study_queue.sh status    complete runs per study, on disk and in its archive
 # The queue, in order: the mechanism study, the Acrobot and Pendulum columns of the rule
@@ -19,6 +20,10 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_cartpole_v1)
+# Complete runs of a finished study at those arguments: the queue skips a study that has them
+# all (its build, statistics and plots were made when it finished; docs/results/<study>/ keeps
+# them). The CartPole-v1 study, last in the queue, is always invoked.
+declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200)
 declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30" [study_figure2]="20")
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
@@ -38,6 +43,11 @@ case "$1" in
   run)
     mkdir -p runs
     for s in "${queue[@]}"; do
+      done_runs=$(complete_runs "runs/$s")
+      if [ -n "${expected[$s]:-}" ] && [ "$done_runs" -ge "${expected[$s]}" ]; then
+        echo "study_queue.sh: $s is complete ($done_runs of ${expected[$s]} runs), skipped"
+        continue
+      fi
       cp "scripts/$s.sh" "runs/.$s.sh"
       echo "study_queue.sh: $s started $(date -u +%FT%TZ)"
       # shellcheck disable=SC2086  # the arguments are words
