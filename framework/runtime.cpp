@@ -11,7 +11,6 @@
 #include <malloc.h>
 
 #include <cstdlib>
-#include <mutex>
 #include <stdexcept>
 #include <vector>
 
@@ -27,6 +26,11 @@ namespace {
 // to 4 MiB (at most 25% rounding); larger blocks go straight to the heap. Each block starts with
 // a 64-byte header holding its class, so the data stays 64-byte aligned like libtorch's own
 // allocator. A freed block waits in its class's list for the next request of that class.
+// The lists are per thread, without a lock: with one process-wide list under a mutex, the two
+// runs of `--jobs 2` took the lock and traded the lists' cache lines at every tensor, and the
+// paper-scale sweep's runs were 19% slower than the same runs in two processes
+// (docs/performance.md, item 24). A block freed on another thread than the one that made it
+// joins the freeing thread's lists; a thread's lists are returned to the heap when it exits.
 class CachingCpuAllocator final : public c10::Allocator {
  public:
   static constexpr size_t kHeader = 64, kAlign = 64;
@@ -34,16 +38,18 @@ class CachingCpuAllocator final : public c10::Allocator {
 
   c10::DataPtr allocate(size_t nbytes) const override {
     if (nbytes == 0) return {nullptr, nullptr, &release, c10::Device(c10::DeviceType::CPU)};
-    const int cls = size_class(nbytes + kHeader);
+    int cls = size_class(nbytes + kHeader);
     void* block = nullptr;
-    {
-      std::lock_guard<std::mutex> lock(state().mutex);
-      ++state().stats.allocations;
-      if (cls != kDirect && !state().free[cls].empty()) {
-        block = state().free[cls].back();
-        state().free[cls].pop_back();
-        ++state().stats.reused;
-        state().stats.cached_bytes -= static_cast<int64_t>(class_bytes(cls));
+    Cache* c = cache();
+    if (c == nullptr) {
+      cls = kDirect;  // the thread is exiting: no list to return the block to later
+    } else {
+      ++c->stats.allocations;
+      if (cls != kDirect && !c->free[cls].empty()) {
+        block = c->free[cls].back();
+        c->free[cls].pop_back();
+        ++c->stats.reused;
+        c->stats.cached_bytes -= static_cast<int64_t>(class_bytes(cls));
       }
     }
     if (block == nullptr) {
@@ -59,22 +65,34 @@ class CachingCpuAllocator final : public c10::Allocator {
   c10::DeleterFnPtr raw_deleter() const override { return &release; }
 
   static CpuAllocatorStats stats() {
-    std::lock_guard<std::mutex> lock(state().mutex);
-    return state().stats;
+    const Cache* c = cache();
+    return c == nullptr ? CpuAllocatorStats{} : c->stats;
   }
 
  private:
   static constexpr int kClasses = 4 * 17;  // 2^6 .. 2^22 bytes
 
-  struct State {
-    std::mutex mutex;
+  struct Cache {
     std::vector<void*> free[kClasses];
     CpuAllocatorStats stats;
+    ~Cache() {
+      for (auto& list : free) {
+        for (void* block : list) std::free(block);
+      }
+    }
   };
-  // Never destroyed: tensors freed during static destruction still find their lists.
-  static State& state() {
-    static State* s = new State();
-    return *s;
+  // Tensors freed after the thread's cache is gone (static destruction, other thread_locals'
+  // destructors) go straight to the heap: `gone` is trivially destructible, so it can still be
+  // read then.
+  static Cache* cache() {
+    static thread_local bool gone = false;
+    struct Owner {
+      Cache cache;
+      ~Owner() { gone = true; }
+    };
+    if (gone) return nullptr;
+    static thread_local Owner owner;
+    return &owner.cache;
   }
   static size_t class_bytes(int cls) {
     const int octave = cls / 4, quarter = cls % 4;
@@ -95,13 +113,13 @@ class CachingCpuAllocator final : public c10::Allocator {
     if (data == nullptr) return;
     void* block = static_cast<char*>(data) - kHeader;
     const int cls = *static_cast<int*>(block);
-    if (cls == kDirect) {
+    Cache* c = cls == kDirect ? nullptr : cache();
+    if (c == nullptr) {
       std::free(block);
       return;
     }
-    std::lock_guard<std::mutex> lock(state().mutex);
-    state().free[cls].push_back(block);
-    state().stats.cached_bytes += static_cast<int64_t>(class_bytes(cls));
+    c->free[cls].push_back(block);
+    c->stats.cached_bytes += static_cast<int64_t>(class_bytes(cls));
   }
 };
 

@@ -25,7 +25,8 @@ void configure_threads(int threads);
 /// live changes. Call once, at the start of main(); configure_threads() calls it.
 void configure_allocator();
 
-/// Counters of the caching allocator since the process started (tests and benchmarks).
+/// Counters of the caching allocator on the calling thread since it started (tests and
+/// benchmarks): each thread has its own free lists and counts.
 struct CpuAllocatorStats {
   int64_t allocations = 0;   ///< requests of a non-empty block
   int64_t reused = 0;        ///< of them, served from a free list

@@ -10,6 +10,7 @@
 #include "framework/loop.h"
 #include "framework/seeding.h"
 #include "models/state.h"
+#include "tests/support/temp_dir.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -98,10 +99,10 @@ void expect_same(const TrainResult& a, const TrainResult& b) {
   }
 }
 
+// One directory for the process, removed at its exit.
 std::string checkpoint_file(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("ar_checkpoint_test_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const fs::path p = dir / (name + ".pt");
+  static const test_support::TempDir dir("ar_checkpoint_test");
+  const fs::path p = dir.path() / (name + ".pt");
   fs::remove(p);
   return p.string();
 }

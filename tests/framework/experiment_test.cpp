@@ -2,6 +2,7 @@
 #include "framework/experiment.h"
 #include "framework/rollout.h"
 #include "models/training.h"
+#include "tests/support/temp_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -62,11 +63,12 @@ RunFunction counting_run(std::atomic<int>& calls, int64_t n) {
 
 class ExperimentTest : public ::testing::Test {
  protected:
+  // Each test gets a fresh, missing folder (the code under test must create it).
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("ar_experiment_test_" + std::to_string(::getpid()));
+    dir_ = scratch_.path() / "t";
     fs::remove_all(dir_);
   }
-  void TearDown() override { fs::remove_all(dir_); }
+  test_support::TempDir scratch_{"ar_experiment_test"};
   fs::path dir_;
 };
 

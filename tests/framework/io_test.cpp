@@ -1,5 +1,6 @@
 // Atomic result files.
 #include "framework/io.h"
+#include "tests/support/temp_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -21,11 +22,12 @@ std::string read(const fs::path& p) {
 
 class IoTest : public ::testing::Test {
  protected:
+  // Each test gets a fresh, missing folder (the code under test must create it).
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("ar_io_test_" + std::to_string(::getpid()));
+    dir_ = scratch_.path() / "t";
     fs::remove_all(dir_);
   }
-  void TearDown() override { fs::remove_all(dir_); }
+  test_support::TempDir scratch_{"ar_io_test"};
   fs::path dir_;
 };
 

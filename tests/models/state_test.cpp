@@ -4,6 +4,7 @@
 #include "models/state.h"
 #include "models/training.h"
 #include "framework/seeding.h"
+#include "tests/support/temp_dir.h"
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -18,10 +19,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// One directory for the process, removed at its exit.
 std::string temp_path(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("ar_state_test_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return (dir / name).string();
+  static const test_support::TempDir dir("ar_state_test");
+  return dir.file(name);
 }
 
 // Everything one archive can hold, with a serialize() of its own as the classes have.

@@ -2,6 +2,7 @@
 #include "framework/seeding.h"
 #include "models/mlp.h"
 #include "models/training.h"
+#include "tests/support/temp_dir.h"
 
 #include <gtest/gtest.h>
 
@@ -190,8 +191,8 @@ TEST(Optimize, AWeightedStepEqualsTheStepOnTheScaledLoss) {
 
 TEST(Adam, TorchLoadAfterTheOptimizerIsCaughtAndLoadParametersStaysConnected) {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / ("ar_training_test_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  const test_support::TempDir scratch("ar_training_test");
+  const fs::path& dir = scratch.path();
   at::Generator ga = make_generator(1), gb = make_generator(2), gx = make_generator(3);
   Mlp saved(MlpOptions(3, 2).hidden(8), ga);
   const std::string path = (dir / "net.pt").string();
@@ -234,7 +235,6 @@ TEST(Adam, TorchLoadAfterTheOptimizerIsCaughtAndLoadParametersStaysConnected) {
   EXPECT_TRUE(torch::equal(wide->weight(0), kept));
   EXPECT_THROW(load_parameters(*net, (dir / "absent.pt").string()), std::runtime_error);
   for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos);
-  fs::remove_all(dir);
 }
 
 }  // namespace
