@@ -63,13 +63,10 @@ RunFunction counting_run(std::atomic<int>& calls, int64_t n) {
 
 class ExperimentTest : public ::testing::Test {
  protected:
-  // Each test gets a fresh, missing folder (the code under test must create it).
-  void SetUp() override {
-    dir_ = scratch_.path() / "t";
-    fs::remove_all(dir_);
-  }
+  // Each test gets a fresh scratch folder, and dir_ inside it does not exist yet: the code under
+  // test must create it.
   test_support::TempDir scratch_{"ar_experiment_test"};
-  fs::path dir_;
+  const fs::path dir_ = scratch_.path() / "t";
 };
 
 TEST_F(ExperimentTest, EpisodeCsvRoundTripsExactlyIncludingNaN) {
