@@ -204,4 +204,8 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME competence_table.self_test
     COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/competence_table.py --self-test)
   set_tests_properties(competence_table.self_test PROPERTIES PASS_REGULAR_EXPRESSION "self-test: ok")
+  # The charging of stripped-library samples to our callers (docs/performance.md) on a known case.
+  add_test(NAME perf_callers.self_test
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/experiments/perf_callers.py --self-test)
+  set_tests_properties(perf_callers.self_test PROPERTIES PASS_REGULAR_EXPRESSION "self-test: ok")
 endif()
