@@ -13,6 +13,8 @@ library DSOs to the first frame above it that belongs to our binary and names an
 
 Prints the share of all samples that the libraries take, then per caller its share of all
 samples. Samples with no `ar::` frame above the library frames count as "(none of ours)".
+With `--callees-of ar::Rollout::run`, the samples charged to that caller are broken down by the
+library function it called (the frame just below it).
 """
 import argparse
 import collections
@@ -28,8 +30,9 @@ def die(msg):
     sys.exit(2)
 
 
-def charge(text, binary, libraries=LIBRARIES):
-    """(samples, library samples, Counter of caller -> library samples) of `perf script` text."""
+def charge(text, binary, libraries=LIBRARIES, callees_of=None):
+    """(samples, library samples, Counter of caller -> library samples) of `perf script` text.
+    With `callees_of`, the Counter is of the library functions that caller called instead."""
     total, in_libs, callers = 0, 0, collections.Counter()
     for block in text.split("\n\n"):
         frames = [line.strip() for line in block.strip().split("\n") if line.strip()]
@@ -40,12 +43,17 @@ def charge(text, binary, libraries=LIBRARIES):
             continue
         in_libs += 1
         who = "(none of ours)"
-        for f in frames[1:]:
-            if binary in f:
-                m = re.search(r"(ar::[\w:<>~]+)", f)
+        for i in range(1, len(frames)):
+            if binary in frames[i]:
+                m = re.search(r"(ar::[\w:<>~]+)", frames[i])
                 if m:
                     who = m.group(1)
+                    if callees_of is not None:
+                        # "<ip> <symbol> (<dso>)": the symbol and its library's file name
+                        who = re.sub(r"^[0-9a-fA-F]+ ", "", frames[i - 1]) if who == callees_of else None
                     break
+        if callees_of is not None and (who is None or who == "(none of ours)"):
+            continue
         callers[who] += 1
     return total, in_libs, callers
 
@@ -58,6 +66,8 @@ def self_test():
     total, libs, c = charge(text, "bench_x")
     assert (total, libs) == (4, 3), (total, libs)
     assert c == {"ar::Rollout::run": 1, "ar::Mlp::run": 1, "(none of ours)": 1}, c
+    _, _, c = charge(text, "bench_x", callees_of="ar::Mlp::run")
+    assert c == {"0x1 (libtorch_cpu.so)": 1}, c
     print("perf_callers: self-test: ok")
 
 
@@ -66,6 +76,7 @@ def main():
     ap.add_argument("script", nargs="?", help="output of `perf script -F ip,sym,dso` (a --call-graph dwarf profile)")
     ap.add_argument("--binary", default="bench_vlearning", help="file name of our binary in the DSO column")
     ap.add_argument("--top", type=int, default=25, help="callers to print")
+    ap.add_argument("--callees-of", metavar="FUNC", help="break FUNC's share down by the library function it called")
     ap.add_argument("--self-test", action="store_true", help="check the charging on a known case and exit")
     a = ap.parse_args()
     if a.self_test:
@@ -78,11 +89,14 @@ def main():
     if a.top < 1:
         die(f"--top {a.top} is invalid; expected a positive count")
     with open(a.script, errors="replace") as fh:
-        total, in_libs, callers = charge(fh.read(), a.binary)
+        total, in_libs, callers = charge(fh.read(), a.binary, callees_of=a.callees_of)
     if total == 0:
         die(f"'{a.script}' holds no samples; expected `perf script` output")
+    if a.callees_of is not None and not callers:
+        die(f"no library samples are charged to '{a.callees_of}'; expected a caller the plain report lists")
     print(f"{total} samples; {in_libs} ({100.0 * in_libs / total:.1f}%) in {', '.join(LIBRARIES)}")
-    print("| caller (first ar:: frame above the library) | share of all samples |")
+    head = f"library function called by {a.callees_of}" if a.callees_of else "caller (first ar:: frame above the library)"
+    print(f"| {head} | share of all samples |")
     print("|---|---|")
     for who, n in callers.most_common(a.top):
         print(f"| {who} | {100.0 * n / total:.1f}% |")
