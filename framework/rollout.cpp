@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -45,6 +46,89 @@ std::vector<int64_t> true_indices(const torch::Tensor& mask) {
 
 torch::Tensor index_tensor(std::vector<int64_t>& idx) {
   return torch::from_blob(idx.data(), {static_cast<int64_t>(idx.size())}, torch::kLong).clone();
+}
+
+// Sizes of a contiguous tensor around `dim`: rows before it (outer), its length, and the bytes
+// of one row after it.
+struct RowLayout {
+  int64_t outer = 1, length = 0, row_bytes = 0;
+};
+RowLayout row_layout(const torch::Tensor& x, int64_t dim) {
+  RowLayout l;
+  for (int64_t i = 0; i < dim; ++i) l.outer *= x.size(i);
+  l.length = x.size(dim);
+  l.row_bytes = static_cast<int64_t>(x.element_size());
+  for (int64_t i = dim + 1; i < x.dim(); ++i) l.row_bytes *= x.size(i);
+  return l;
+}
+
+// x.index_select(dim, rows), the same bytes by memcpy for a contiguous x (the rollout's gathers
+// are a few hundred bytes, where the op's dispatch is the whole cost). rows must be in range.
+torch::Tensor select_rows(const torch::Tensor& x, int64_t dim, const std::vector<int64_t>& rows) {
+  if (!x.is_contiguous()) {
+    std::vector<int64_t> copy = rows;
+    return x.index_select(dim, index_tensor(copy));
+  }
+  const RowLayout l = row_layout(x, dim);
+  std::vector<int64_t> sizes = x.sizes().vec();
+  const auto n = static_cast<int64_t>(rows.size());
+  sizes[static_cast<size_t>(dim)] = n;
+  torch::Tensor out = torch::empty(sizes, x.options());
+  const auto* src = static_cast<const char*>(x.data_ptr());
+  auto* dst = static_cast<char*>(out.data_ptr());
+  for (int64_t o = 0; o < l.outer; ++o) {
+    for (int64_t j = 0; j < n; ++j) {
+      std::memcpy(dst + (o * n + j) * l.row_bytes, src + (o * l.length + rows[static_cast<size_t>(j)]) * l.row_bytes,
+                  static_cast<size_t>(l.row_bytes));
+    }
+  }
+  return out;
+}
+
+// x.index_copy(dim, rows, src) (a new tensor: x with its rows `rows` along dim replaced by src's),
+// by memcpy when both are contiguous and of one dtype.
+torch::Tensor replace_rows(const torch::Tensor& x, int64_t dim, const std::vector<int64_t>& rows,
+                           const torch::Tensor& src) {
+  if (!x.is_contiguous() || !src.is_contiguous() || x.scalar_type() != src.scalar_type() || x.dim() != src.dim()) {
+    std::vector<int64_t> copy = rows;
+    return x.index_copy(dim, index_tensor(copy), src);
+  }
+  const RowLayout l = row_layout(x, dim);
+  const auto n = static_cast<int64_t>(rows.size());
+  torch::Tensor out = x.clone();
+  const auto* from = static_cast<const char*>(src.data_ptr());
+  auto* to = static_cast<char*>(out.data_ptr());
+  for (int64_t o = 0; o < l.outer; ++o) {
+    for (int64_t j = 0; j < n; ++j) {
+      std::memcpy(to + (o * l.length + rows[static_cast<size_t>(j)]) * l.row_bytes, from + (o * n + j) * l.row_bytes,
+                  static_cast<size_t>(l.row_bytes));
+    }
+  }
+  return out;
+}
+
+// torch::cat(parts) along dim 0, by memcpy when every part is contiguous with one dtype and the
+// first part's trailing sizes. Always a new tensor, as cat's.
+torch::Tensor concat_rows(const std::vector<torch::Tensor>& parts) {
+  const torch::Tensor& first = parts.front();
+  int64_t rows = 0;
+  for (const auto& p : parts) {
+    if (!p.is_contiguous() || p.scalar_type() != first.scalar_type() || p.dim() != first.dim() ||
+        p.dim() == 0 || p.sizes().slice(1) != first.sizes().slice(1)) {
+      return torch::cat(parts);
+    }
+    rows += p.size(0);
+  }
+  std::vector<int64_t> sizes = first.sizes().vec();
+  sizes[0] = rows;
+  torch::Tensor out = torch::empty(sizes, first.options());
+  auto* dst = static_cast<char*>(out.data_ptr());
+  for (const auto& p : parts) {
+    const auto bytes = static_cast<size_t>(p.numel()) * p.element_size();
+    if (bytes > 0) std::memcpy(dst, p.data_ptr(), bytes);
+    dst += bytes;
+  }
+  return out;
 }
 
 // mu + sqrt(var) * noise for K particles: mu, var [n, D], noise [K, n, D] -> [K, n, D].
@@ -418,8 +502,8 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
       // or scatters. `mean` and the kept tensors may alias; nothing below updates them in place.
       const bool full = n == b;
       const torch::Tensor idx = full ? torch::arange(b, torch::kLong) : index_tensor(alive_rows);  // [n]
-      const torch::Tensor s_t = full ? mean : mean.index_select(0, idx);
-      const torch::Tensor p_t = full ? particles : particles.index_select(1, idx);
+      const torch::Tensor s_t = full ? mean : select_rows(mean, 0, alive_rows);
+      const torch::Tensor p_t = full ? particles : select_rows(particles, 1, alive_rows);
       const torch::Tensor a_t = models.policy(s_t);
       const torch::Tensor a_enc = models.encode_action(a_t);
       const torch::Tensor out = step_particles(p_t, a_enc, gen);  // [K, n, D]
@@ -502,13 +586,12 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
         idx_parts.push_back(idx);
         step_parts.push_back(torch::full({n}, t, torch::kLong));
       } else if (n_kept > 0) {
-        const torch::Tensor kept = index_tensor(kept_rows);
-        s_parts.push_back(s_t.index_select(0, kept));
-        a_parts.push_back(a_t.index_select(0, kept));
-        r_parts.push_back(r_t.index_select(0, kept));
-        s2_parts.push_back(mu.index_select(0, kept));
-        term_parts.push_back(term.index_select(0, kept));
-        idx_parts.push_back(idx.index_select(0, kept));
+        s_parts.push_back(select_rows(s_t, 0, kept_rows));
+        a_parts.push_back(select_rows(a_t, 0, kept_rows));
+        r_parts.push_back(select_rows(r_t, 0, kept_rows));
+        s2_parts.push_back(select_rows(mu, 0, kept_rows));
+        term_parts.push_back(select_rows(term, 0, kept_rows));
+        idx_parts.push_back(select_rows(idx, 0, kept_rows));
         step_parts.push_back(torch::full({n_kept}, t, torch::kLong));
       }
       if (!action_template.defined()) action_template = a_t.narrow(0, 0, 0);
@@ -519,9 +602,10 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
         mean = mu;
         alive = next_alive;
       } else {
-        particles = particles.index_copy(1, idx, options_.resample_ ? resample(mu, var, noise.index_select(1, idx)) : out);
-        mean = mean.index_copy(0, idx, mu);
-        alive = alive.index_copy(0, idx, next_alive);
+        particles = replace_rows(particles, 1, alive_rows,
+                                 options_.resample_ ? resample(mu, var, select_rows(noise, 1, alive_rows)) : out);
+        mean = replace_rows(mean, 0, alive_rows, mu);
+        alive = replace_rows(alive, 0, alive_rows, next_alive);
       }
     }
   }
@@ -542,13 +626,13 @@ RolloutResult Rollout::run(const torch::Tensor& start_states, const torch::Tenso
     res.start_index = torch::zeros({0}, torch::kLong);
     res.step = torch::zeros({0}, torch::kLong);
   } else {
-    res.states = torch::cat(s_parts);
-    res.actions = torch::cat(a_parts);
-    res.rewards = torch::cat(r_parts);
-    res.next_states = torch::cat(s2_parts);
-    res.terminal = torch::cat(term_parts);
-    res.start_index = torch::cat(idx_parts);
-    res.step = torch::cat(step_parts);
+    res.states = concat_rows(s_parts);
+    res.actions = concat_rows(a_parts);
+    res.rewards = concat_rows(r_parts);
+    res.next_states = concat_rows(s2_parts);
+    res.terminal = concat_rows(term_parts);
+    res.start_index = concat_rows(idx_parts);
+    res.step = concat_rows(step_parts);
   }
   return res;
 }
