@@ -44,8 +44,10 @@ std::vector<int64_t> true_indices(const torch::Tensor& mask) {
   return idx;
 }
 
-torch::Tensor index_tensor(std::vector<int64_t>& idx) {
-  return torch::from_blob(idx.data(), {static_cast<int64_t>(idx.size())}, torch::kLong).clone();
+torch::Tensor index_tensor(const std::vector<int64_t>& idx) {
+  // from_blob wants a mutable pointer; the clone means the blob is only read.
+  return torch::from_blob(const_cast<int64_t*>(idx.data()), {static_cast<int64_t>(idx.size())}, torch::kLong)
+      .clone();
 }
 
 // Sizes of a contiguous tensor around `dim`: rows before it (outer), its length, and the bytes
@@ -62,26 +64,35 @@ RowLayout row_layout(const torch::Tensor& x, int64_t dim) {
   return l;
 }
 
+// The row copies of select_rows and replace_rows. For every outer index o and j < rows.size(),
+// copies one row of row_bytes from `from` to `to`: a gather reads row rows[j] and writes row j, a
+// scatter reads row j and writes row rows[j]. from_length and to_length are the two tensors'
+// lengths along the indexed dim.
+enum class RowCopy { kGather, kScatter };
+void copy_rows(const char* from, int64_t from_length, char* to, int64_t to_length, int64_t outer, int64_t row_bytes,
+               const std::vector<int64_t>& rows, RowCopy direction) {
+  const auto n = static_cast<int64_t>(rows.size());
+  const bool gather = direction == RowCopy::kGather;
+  for (int64_t o = 0; o < outer; ++o) {
+    for (int64_t j = 0; j < n; ++j) {
+      const int64_t r = rows[static_cast<size_t>(j)];
+      std::memcpy(to + (o * to_length + (gather ? j : r)) * row_bytes,
+                  from + (o * from_length + (gather ? r : j)) * row_bytes, static_cast<size_t>(row_bytes));
+    }
+  }
+}
+
 // x.index_select(dim, rows), the same bytes by memcpy for a contiguous x (the rollout's gathers
 // are a few hundred bytes, where the op's dispatch is the whole cost). rows must be in range.
 torch::Tensor select_rows(const torch::Tensor& x, int64_t dim, const std::vector<int64_t>& rows) {
-  if (!x.is_contiguous()) {
-    std::vector<int64_t> copy = rows;
-    return x.index_select(dim, index_tensor(copy));
-  }
+  if (!x.is_contiguous()) return x.index_select(dim, index_tensor(rows));
   const RowLayout l = row_layout(x, dim);
   std::vector<int64_t> sizes = x.sizes().vec();
   const auto n = static_cast<int64_t>(rows.size());
   sizes[static_cast<size_t>(dim)] = n;
   torch::Tensor out = torch::empty(sizes, x.options());
-  const auto* src = static_cast<const char*>(x.data_ptr());
-  auto* dst = static_cast<char*>(out.data_ptr());
-  for (int64_t o = 0; o < l.outer; ++o) {
-    for (int64_t j = 0; j < n; ++j) {
-      std::memcpy(dst + (o * n + j) * l.row_bytes, src + (o * l.length + rows[static_cast<size_t>(j)]) * l.row_bytes,
-                  static_cast<size_t>(l.row_bytes));
-    }
-  }
+  copy_rows(static_cast<const char*>(x.data_ptr()), l.length, static_cast<char*>(out.data_ptr()), n, l.outer,
+            l.row_bytes, rows, RowCopy::kGather);
   return out;
 }
 
@@ -90,20 +101,12 @@ torch::Tensor select_rows(const torch::Tensor& x, int64_t dim, const std::vector
 torch::Tensor replace_rows(const torch::Tensor& x, int64_t dim, const std::vector<int64_t>& rows,
                            const torch::Tensor& src) {
   if (!x.is_contiguous() || !src.is_contiguous() || x.scalar_type() != src.scalar_type() || x.dim() != src.dim()) {
-    std::vector<int64_t> copy = rows;
-    return x.index_copy(dim, index_tensor(copy), src);
+    return x.index_copy(dim, index_tensor(rows), src);
   }
   const RowLayout l = row_layout(x, dim);
-  const auto n = static_cast<int64_t>(rows.size());
   torch::Tensor out = x.clone();
-  const auto* from = static_cast<const char*>(src.data_ptr());
-  auto* to = static_cast<char*>(out.data_ptr());
-  for (int64_t o = 0; o < l.outer; ++o) {
-    for (int64_t j = 0; j < n; ++j) {
-      std::memcpy(to + (o * l.length + rows[static_cast<size_t>(j)]) * l.row_bytes, from + (o * n + j) * l.row_bytes,
-                  static_cast<size_t>(l.row_bytes));
-    }
-  }
+  copy_rows(static_cast<const char*>(src.data_ptr()), static_cast<int64_t>(rows.size()),
+            static_cast<char*>(out.data_ptr()), l.length, l.outer, l.row_bytes, rows, RowCopy::kScatter);
   return out;
 }
 

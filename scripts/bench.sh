@@ -6,11 +6,18 @@
 # experiments/agent_speed.py and rule_costs.py, the op counts and the perf profiles have their
 # commands in docs/performance.md.) About 20 minutes on the 2-core machine; run
 # it on a quiet machine (nothing else on the cores), or the figures measure the other work too.
-#   scripts/bench.sh [--repeats N] [--steps N]   (passed to experiments/perf_compare.py)
+# With --sweep first, it then also times the paper-scale sweep whole (scripts/paper_full.sh into a
+# new folder, about 90 min more) and compares its 160 runs with the archive's.
+#   scripts/bench.sh [--sweep] [--repeats N] [--steps N]   (the rest passed to experiments/perf_compare.py)
 # Outputs in runs/bench/.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
+sweep=0
+if [ "${1:-}" = "--sweep" ]; then
+  sweep=1
+  shift
+fi
 bash scripts/deps.sh --peer
 bash scripts/build.sh
 peer="${AR_PEER:-$root/../shared/peers/vlearn_peer.py}"
@@ -49,4 +56,14 @@ echo "== Peak RSS against replay capacity (bench_vlearning fixed5, 1500 steps)"
 
 echo "== Microbenchmarks"
 "$bin/bench_micro" | tee "$out/bench_micro.txt"
+if [ "$sweep" = 1 ]; then
+  echo "== The paper-scale sweep, timed whole (8 strategies x 20 seeds x 200 episodes, CartPole-v0)"
+  sw="$out/paper_sweep_$(date -u +%Y%m%dT%H%M%SZ)"
+  bash scripts/paper_full.sh "$sw"
+  tail -1 "$sw/invocations.txt"
+  arch=$(mktemp -d)
+  tar -xJf docs/results/paper_cartpole_20x200/episodes.tar.xz -C "$arch"
+  /usr/bin/python3 experiments/compare_runs.py "$sw" "$arch" | tail -1
+  rm -rf "$arch"
+fi
 echo "bench: outputs in $out/"
