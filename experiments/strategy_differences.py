@@ -49,6 +49,8 @@ first episode whose across-seed mean return reaches --reach (default 190).
     2n - 2 degrees of freedom, iterated to a fixed point.
   * Performance profiles: the fraction of each strategy's runs whose AUC (last 20%) is > tau
     over a grid of tau.
+  * --ceiling V: per pair, the runs of each strategy whose last 20% is at V (every episode of the
+    last fifth at the return ceiling), compared by a two-sided Fisher exact test, Holm over the pairs.
   --write DIR (an existing folder) also writes, each atomically, statistics.md (the report),
   per_run_metrics.csv, performance_profile_auc.csv, performance_profile_last20.csv and, when
   gnuplot is on PATH, performance_profiles.png.
@@ -239,6 +241,19 @@ def holm(pvalues):
         running = max(running, min(1.0, (m - rank) * pvalues[i]))
         adjusted[i] = running
     return adjusted
+
+
+def fisher_exact(ka, na, kb, nb):
+    """Two-sided Fisher exact p of ka successes in na against kb in nb: the probability, with the
+    margins fixed, of every table no more likely than the observed one (R's fisher.test)."""
+    n, k = na + nb, ka + kb
+
+    def prob(x):
+        return math.comb(na, x) * math.comb(nb, k - x) / math.comb(n, k)
+
+    observed = prob(ka)
+    # The relative tolerance keeps tables of equal probability (rounded differently) in the tail.
+    return min(1.0, sum(prob(x) for x in range(max(0, k - nb), min(na, k) + 1) if prob(x) <= observed * (1 + 1e-7)))
 
 
 def pooled_sd(a, b):
@@ -551,7 +566,7 @@ def _rng(seed, *names):
     return random.Random(":".join([str(seed)] + [str(n) for n in names]))
 
 
-def build_report(out, pairs, threshold, window, reps, seed, detect, family="metric", grid=201):
+def build_report(out, pairs, threshold, window, reps, seed, detect, family="metric", grid=201, ceiling=None):
     """(markdown, {file name: text}, the strategies in table order): everything computed and
     checked before anything is written."""
     available = strategies_in(out)
@@ -649,6 +664,22 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
                       f"[{r['plo']:.2f}, {r['phi']:.2f}] | {r['p']:.3g} | {r['padj']:.3g} | {verdict} "
                       f"| {_fmt_seeds(r['n_obs'][0])} ({_fmt_seeds(r['n_obs'][1])}) "
                       f"| {_fmt_seeds(r['n_det'][0])} ({_fmt_seeds(r['n_det'][1])}) | {r['sd']:.2f} |")
+    if ceiling is not None:
+        # A count of runs, not a mean: a late dip of one episode takes a run off the ceiling, which
+        # a mean over seeds near the ceiling hardly shows.
+        at = {s: sum(v >= ceiling for v in value(s, "last20")) for s in available}
+        md += ["", f"**Runs whose last 20% is at the ceiling {ceiling:g}** (every episode of the last fifth at "
+               f"{ceiling:g}). p: two-sided Fisher exact test of the two counts; Holm p: adjusted over the "
+               f"{len(pairs)} pairs; verdict at Holm p < {ALPHA:g}.", "",
+               "| a | b | a at ceiling | b at ceiling | difference of fractions | p | Holm p | verdict |",
+               "|---|---|---|---|---|---|---|---|"]
+        ps = [fisher_exact(at[a], len(metrics[a]), at[b], len(metrics[b])) for a, b in pairs]
+        for (a, b), p, padj in zip(pairs, ps, holm(ps)):
+            na, nb = len(metrics[a]), len(metrics[b])
+            d = at[a] / na - at[b] / nb
+            verdict = ((f"{a} > {b}" if d > 0 else f"{a} < {b}") if padj < ALPHA else
+                       f"not distinguishable at {na if na == nb else f'{na}/{nb}'} seeds")
+            md.append(f"| {a} | {b} | {at[a]}/{na} | {at[b]}/{nb} | {d:+.2f} | {p:.3g} | {padj:.3g} | {verdict} |")
     files = {}
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -886,6 +917,12 @@ def self_test_statistics():
     for g, e in zip(got, (0.03, 0.06, 0.06, 0.02)):
         _close(g, e, 1e-12, f"holm {got}")
     assert holm([0.5, 0.9]) == [1.0, 1.0] and holm([0.3]) == [0.3] and holm([0.04, 0.01]) == [0.04, 0.02]
+    # Fisher exact, two-sided, against R's fisher.test: the tea-tasting table [[3, 1], [1, 3]]
+    # gives 34/70; [[1, 9], [11, 3]] gives 0.002759; symmetric in the two arms; equal counts give 1.
+    _close(fisher_exact(3, 4, 1, 4), 34 / 70, 1e-12, "fisher_exact tea tasting")
+    _close(fisher_exact(1, 10, 11, 14), 0.002759456, 1e-8, "fisher_exact [[1, 9], [11, 3]]")
+    _close(fisher_exact(11, 14, 1, 10), fisher_exact(1, 10, 11, 14), 1e-15, "fisher_exact symmetry")
+    assert fisher_exact(5, 10, 5, 10) == 1.0 and fisher_exact(0, 5, 0, 5) == 1.0
     # Welch p: two samples of 20 with equal variances have 38 df, whose 0.975 quantile is 2.0244
     # (see self_test), so a shift of 2.0244 standard errors has p = 0.05.
     a = [0.0] * 10 + [1.0] * 10
@@ -949,6 +986,14 @@ def self_test_modes():
         assert "not distinguishable at 8 seeds" in text, text
         assert "adjusted over the 2 pairs of the metric" in text and "0.05/2 = 0.025" in text, text
         text_all = build_report(out, [("x", "y"), ("z", "y")], 115, 3, 300, 0, 2.0, "all")[0]
+        # --ceiling: 6 of 6 runs of p end at 200, 1 of 6 of q (one dip in the last fifth is enough
+        # to leave it); Fisher [[6, 0], [1, 5]]: 2 C(6, 1) / C(12, 7) = 12/792 on either tail.
+        ceil = os.path.join(d, "ceil")
+        _write_runs(ceil, "p", [[100] * 15 + [200] * 5] * 6)
+        _write_runs(ceil, "q", [[100] * 15 + [200] * 5] + [[100] * 15 + [200] * 4 + [199]] * 5)
+        text_ceil = build_report(ceil, [("p", "q")], 150, 3, 100, 0, 2.0, ceiling=200)[0]
+        assert f"| p | q | 6/6 | 1/6 | +0.83 | {12 / 792:.3g} | {12 / 792:.3g} | p > q |" in text_ceil, text_ceil
+        assert "at the ceiling" not in text
         assert "adjusted over all 4 tests" in text_all and "0.05/4 = 0.0125" in text_all, text_all
         # z - y has the same p on both metrics (every run is a line, so its last fifth is its mean
         # plus a constant), and x - y's is far smaller: Holm leaves it at p over the 2 pairs of a
@@ -1085,6 +1130,8 @@ def main(argv=None):
                     "seeds-needed column")
     ap.add_argument("--holm-family", choices=("metric", "all"), default="metric",
                     help="--report: Holm over the pairs of each metric, or over every pair and metric at once")
+    ap.add_argument("--ceiling", type=float, help="--report: also count per strategy the runs whose last 20%% "
+                    "is at this return (e.g. 200) and test the counts per pair (Fisher exact, Holm)")
     ap.add_argument("--write", metavar="DIR", help="--report: also write its files into this existing folder")
     ap.add_argument("--per-seed", metavar="STRATEGIES", help="comma-separated strategies: per-seed summaries "
                     "over --ranges")
@@ -1098,6 +1145,8 @@ def main(argv=None):
             return
         if not args.out or not os.path.isdir(args.out):
             die(f"'{args.out}' is not a folder; expected a comparison's output folder")
+        if args.ceiling is not None and not args.report:
+            die(f"--ceiling {args.ceiling:g} counts runs of --report; expected it together with --report")
         if args.per_seed:
             if not args.ranges:
                 die("--per-seed needs --ranges; expected e.g. --ranges 20:50,100:200")
@@ -1128,10 +1177,13 @@ def main(argv=None):
                 die(f"--bootstrap-reps {args.bootstrap_reps} is too few for a 95% percentile interval; expected >= 100")
             if not args.detect > 0:
                 die(f"--detect {args.detect} is not a positive difference; expected e.g. 2")
+            if args.ceiling is not None and not math.isfinite(args.ceiling):
+                die(f"--ceiling {args.ceiling} is not a finite return; expected e.g. 200")
             if args.write and not os.path.isdir(args.write):
                 die(f"--write '{args.write}' is not a folder; expected an existing folder for the report's files")
             text, files, strategies = build_report(args.out, pairs, args.threshold, args.window,
-                                                   args.bootstrap_reps, args.seed, args.detect, args.holm_family)
+                                                   args.bootstrap_reps, args.seed, args.detect, args.holm_family,
+                                                   ceiling=args.ceiling)
             print(text, end="")
             if args.write:
                 for name, content in files.items():

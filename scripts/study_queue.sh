@@ -14,17 +14,20 @@
 # laboratory (before the CartPole-v1 blocks: those two envs had no rule data at all, while
 # CartPole-v1 has its first 10 seeds), the simulated-loss scale test of the mechanism study's
 # hypothesis (30 seeds: its 10-seed result, docs/results.md, needs 27 per arm), the Figure 2
-# ablations (about 2.5-3 h of the queue, a whole part of the issue), then the CartPole-v1 study
-# (blocks 2-4 and the extras, about 12 h).
+# ablations (about 2.5-3 h of the queue, a whole part of the issue), their confirmatory test on
+# fresh seeds 20-39 (80 runs, about 75 min), then the CartPole-v1 study (blocks 2-4 and the
+# extras, about 12 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_cartpole_v1)
+queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_figure2_confirm study_cartpole_v1)
 # Complete runs of a finished study at those arguments: the queue skips a study that has them
 # all (its build, statistics and plots were made when it finished; docs/results/<study>/ keeps
 # them). The CartPole-v1 study, last in the queue, is always invoked.
-declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200)
-declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30" [study_figure2]="20")
+declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200
+                     [study_figure2_confirm]=80)
+declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30"
+                 [study_figure2]="20" [study_figure2_confirm]="20")
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
 complete_runs() { find "$1" -name episodes.csv 2>/dev/null | wc -l; }
