@@ -30,7 +30,7 @@ declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_ru
                  [study_figure2]="20" [study_figure2_confirm]="20")
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
-complete_runs() { find "$1" -name episodes.csv 2>/dev/null | wc -l; }
+complete_runs() { [ -d "$1" ] || { echo 0; return; }; find "$1" -name episodes.csv | wc -l; }
 
 [ $# -eq 1 ] || { echo "study_queue.sh: expected one command (restore, run, save or status), got $#" >&2; exit 2; }
 case "$1" in
