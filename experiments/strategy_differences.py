@@ -251,9 +251,10 @@ def fisher_exact(ka, na, kb, nb):
     def prob(x):
         return math.comb(na, x) * math.comb(nb, k - x) / math.comb(n, k)
 
+    probs = [prob(x) for x in range(max(0, k - nb), min(na, k) + 1)]
     observed = prob(ka)
     # The relative tolerance keeps tables of equal probability (rounded differently) in the tail.
-    return min(1.0, sum(prob(x) for x in range(max(0, k - nb), min(na, k) + 1) if prob(x) <= observed * (1 + 1e-7)))
+    return min(1.0, sum(q for q in probs if q <= observed * (1 + 1e-7)))
 
 
 def pooled_sd(a, b):
@@ -560,6 +561,13 @@ def _fmt_seeds(n):
     return "inf" if n == math.inf else str(n)
 
 
+def _verdict(a, b, diff, padj, na, nb):
+    """The report's verdict cell of pair a:b: its direction at Holm p < ALPHA, else the seeds."""
+    if padj < ALPHA:
+        return f"{a} > {b}" if diff > 0 else f"{a} < {b}"
+    return f"not distinguishable at {na if na == nb else f'{na}/{nb}'} seeds"
+
+
 def _rng(seed, *names):
     # A generator per statistic, seeded by its name: an interval is the same whatever else the
     # command asked for.
@@ -656,10 +664,7 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
         for r in rows[k]:
             a, b, na, nb = r["a"], r["b"], len(r["xa"]), len(r["xb"])
             seeds = f"{na}" if na == nb else f"{na}/{nb}"
-            if r["padj"] < ALPHA:
-                verdict = f"{a} > {b}" if r["diff"] > 0 else f"{a} < {b}"
-            else:
-                verdict = f"not distinguishable at {seeds} seeds"
+            verdict = _verdict(a, b, r["diff"], r["padj"], na, nb)
             md.append(f"| {a} | {b} | {seeds} | {r['diff']:+.2f} ± {r['half']:.2f} | {r['pi']:.2f} "
                       f"[{r['plo']:.2f}, {r['phi']:.2f}] | {r['p']:.3g} | {r['padj']:.3g} | {verdict} "
                       f"| {_fmt_seeds(r['n_obs'][0])} ({_fmt_seeds(r['n_obs'][1])}) "
@@ -677,8 +682,7 @@ def build_report(out, pairs, threshold, window, reps, seed, detect, family="metr
         for (a, b), p, padj in zip(pairs, ps, holm(ps)):
             na, nb = len(metrics[a]), len(metrics[b])
             d = at[a] / na - at[b] / nb
-            verdict = ((f"{a} > {b}" if d > 0 else f"{a} < {b}") if padj < ALPHA else
-                       f"not distinguishable at {na if na == nb else f'{na}/{nb}'} seeds")
+            verdict = _verdict(a, b, d, padj, na, nb)
             md.append(f"| {a} | {b} | {at[a]}/{na} | {at[b]}/{nb} | {d:+.2f} | {p:.3g} | {padj:.3g} | {verdict} |")
     files = {}
     buf = io.StringIO()
