@@ -15,7 +15,7 @@
 # CartPole-v1 has its first 10 seeds), the simulated-loss scale test of the mechanism study's
 # hypothesis (30 seeds: its 10-seed result, docs/results.md, needs 27 per arm), the Figure 2
 # ablations (about 2.5-3 h of the queue, a whole part of the issue), their confirmatory test on
-# fresh seeds 20-39 (80 runs, about 75 min), then the CartPole-v1 study (blocks 2-4 and the
+# fresh seeds 20-39 (80 runs, 101 min measured, beside a CI for 35 of them), then the CartPole-v1 study (blocks 2-4 and the
 # extras, about 12 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
