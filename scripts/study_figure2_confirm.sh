@@ -20,22 +20,9 @@ cd "$root"
 source scripts/study_lib.sh
 out="${1:-runs/study_figure2_confirm}"
 first=20
-# The pin of study_figure2: its binary is reused when that study's folder holds it, else the
-# commit is built (pin_binary).
-pin=62867a0c360ecda31e368af2648b7d6d75f9033f
-mkdir -p "$out/.bin"
-if [ ! -f "$out/.bin/commit" ]; then
-  echo "$pin" > "$out/.bin/commit.tmp"
-  mv "$out/.bin/commit.tmp" "$out/.bin/commit"
-fi
-[ "$(cat "$out/.bin/commit")" = "$pin" ] || {
-  echo "study_figure2_confirm.sh: $out/.bin/commit names $(cat "$out/.bin/commit"); expected the study_figure2 pin $pin" >&2
-  exit 2; }
-if [ ! -x "$out/.bin/paper_cartpole" ] && [ -x runs/study_figure2/.bin/paper_cartpole ] &&
-   [ "$(cat runs/study_figure2/.bin/commit 2>/dev/null)" = "$pin" ]; then
-  cp runs/study_figure2/.bin/paper_cartpole "$out/.bin/paper_cartpole.tmp"
-  mv "$out/.bin/paper_cartpole.tmp" "$out/.bin/paper_cartpole"
-fi
+# The pin of study_figure2: its binary is copied when that study's folder holds it, else the
+# commit is built.
+pin_binary "$out" paper_cartpole 62867a0c360ecda31e368af2648b7d6d75f9033f runs/study_figure2
 paper_study_setup study_figure2_confirm.sh "$out" "${2:-20}" CartPole-v0 200
 
 for ((n = 10; n < seeds + 10; n += 10)); do

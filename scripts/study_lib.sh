@@ -25,15 +25,39 @@ cpu_label() {
   echo "cpu ${name:-unknown} (family ${fam:-?} model ${model:-?}, avx512 $avx512), AR_KERNEL_ISA=$AR_KERNEL_ISA, OPENBLAS_CORETYPE=${OPENBLAS_CORETYPE:-unset}, OPENBLAS_L2_SIZE=${OPENBLAS_L2_SIZE:-unset}"
 }
 
-# pin_binary OUT NAME: makes OUT/.bin/NAME, built and copied from build/experiments on the first
-# call only (its commit in OUT/.bin/commit: the full hash, "-dirty" appended when tracked files
-# differ from it), so that a study spread over sessions is computed by one code version whatever
-# lands meanwhile. Remove OUT/.bin only together with the runs it made.
+# pin_binary OUT NAME [COMMIT [FROM]]: makes OUT/.bin/NAME, built and copied from
+# build/experiments on the first call only (its commit in OUT/.bin/commit: the full hash, "-dirty"
+# appended when tracked files differ from it), so that a study spread over sessions is computed by
+# one code version whatever lands meanwhile. Remove OUT/.bin only together with the runs it made.
 # A folder restored by scripts/study_snapshot.sh has OUT/.bin/commit but no binary: that commit
 # is then built in a temporary git worktree (Release, as scripts/build.sh does) and NAME copied;
 # the worktree is removed whether or not the build succeeds.
+# COMMIT pins the study to that commit instead of the checkout (a study that must compute with
+# another study's code): OUT/.bin/commit is written with its full hash, or, if it exists, must name
+# the same commit. FROM is another study's folder: its FROM/.bin/NAME is copied when FROM/.bin/commit
+# names the same commit, which saves the build.
 pin_binary() {
   local bin="$1/.bin/$2" commit hash tmpd rc
+  if [ -n "${3:-}" ]; then
+    hash="$(git rev-parse --verify -q "$3^{commit}" 2>/dev/null || true)"
+    [ -n "$hash" ] || {
+      echo "pin_binary: COMMIT '$3' is not a commit of this repository; expected a commit hash to pin $1 to" >&2
+      exit 2; }
+    if [ -f "$1/.bin/commit" ]; then
+      [ "$(cat "$1/.bin/commit")" = "$hash" ] || {
+        echo "pin_binary: $1/.bin/commit names '$(cat "$1/.bin/commit")'; expected the requested pin $hash" >&2
+        exit 2; }
+    else
+      mkdir -p "$1/.bin"
+      echo "$hash" > "$1/.bin/commit.tmp"
+      mv "$1/.bin/commit.tmp" "$1/.bin/commit"
+    fi
+    if [ ! -x "$bin" ] && [ -n "${4:-}" ] && [ -x "$4/.bin/$2" ] &&
+       [ "$(cat "$4/.bin/commit" 2>/dev/null)" = "$hash" ]; then
+      cp "$4/.bin/$2" "$bin.tmp"
+      mv "$bin.tmp" "$bin"
+    fi
+  fi
   [ -x "$bin" ] && return 0
   if [ -f "$1/.bin/commit" ]; then
     commit="$(cat "$1/.bin/commit")"

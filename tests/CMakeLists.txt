@@ -110,6 +110,10 @@ endif()
 add_test(NAME scripts.study_snapshot
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/study_snapshot_test.sh ${PROJECT_SOURCE_DIR}/scripts/study_snapshot.sh)
 
+# scripts/study_lib.sh's pin_binary with a given commit (a study computed by another's code).
+add_test(NAME scripts.study_lib_pin
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/study_lib_test.sh ${PROJECT_SOURCE_DIR}/scripts/study_lib.sh)
+
 add_test(NAME scripts.study_queue_status COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/study_queue.sh status)
 set_tests_properties(scripts.study_queue_status PROPERTIES
   PASS_REGULAR_EXPRESSION "study_mechanism_v1: [0-9]+ complete runs.*study_rules: .*study_sim_scale_v1: .*study_figure2: .*study_cartpole_v1: [0-9]+ complete runs")
