@@ -15,21 +15,21 @@
 # CartPole-v1 has its first 10 seeds), the simulated-loss scale test of the mechanism study's
 # hypothesis (30 seeds: its 10-seed result, docs/results.md, needs 27 per arm), the Figure 2
 # ablations (about 2.5-3 h of the queue, a whole part of the issue), their confirmatory test on
-# fresh seeds 20-39 (80 runs, 101 min measured, beside a CI for 35 of them), the step-size test
-# on the same seeds (60 runs, about 1 h; put before the CartPole-v1 blocks while block 2 was
+# fresh seeds 20-39 (80 runs, 101 min measured, beside a CI for 35 of them), the simulated-weight
+# test on the same seeds (60 runs, about 1 h; put before the CartPole-v1 blocks while block 2 was
 # running, so that part 4b closes sooner), then the CartPole-v1 study (blocks 2-4 and the
 # extras, about 12 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
-queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_figure2_confirm study_figure2_stepsize study_cartpole_v1)
+queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_figure2_confirm study_figure2_simweight study_cartpole_v1)
 # Complete runs of a finished study at those arguments: the queue skips a study that has them
 # all (its build, statistics and plots were made when it finished; docs/results/<study>/ keeps
 # them). The CartPole-v1 study, last in the queue, is always invoked.
 declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200
-                     [study_figure2_confirm]=80 [study_figure2_stepsize]=60)
+                     [study_figure2_confirm]=80 [study_figure2_simweight]=60)
 declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30"
-                 [study_figure2]="20" [study_figure2_confirm]="20" [study_figure2_stepsize]="")
+                 [study_figure2]="20" [study_figure2_confirm]="20" [study_figure2_simweight]="")
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
 complete_runs() { [ -d "$1" ] || { echo 0; return; }; find "$1" -name episodes.csv | wc -l; }

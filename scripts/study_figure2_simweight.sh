@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Issue 15 part 4b, the simulated-weight test on CartPole-v0. The Figure 2 confirmatory test
+# (scripts/study_figure2_confirm.sh, seeds 20-39) showed that changing adaptive's simulated V
+# update on small kept sets (`--sim-update min:n=16`, or `weight`: loss x picked / 32) removes
+# its late shortfall. It did not say why. Two readings (docs/results.md, "Simulated-weight test",
+# written down before any of this script's runs):
+#   batch reading: the harm comes from updates on a handful of picked transitions, each of which
+#     then carries a large share of the update; `weight` gives every simulated transition the
+#     same share, 1/32, whatever the batch;
+#   total-weight reading: the harm comes from how much the simulated gradients weigh in V's
+#     updates (one Adam shares its moments between the real-batch and the simulated steps), and
+#     `weight` helps because it lowers that weight on average.
+# This script separates them with one arm: adaptive `--sim-update scale:x=c`, c the mean weight
+# `weight` gave on the confirmatory seeds (experiments/matched_horizon.py on its weight arm's
+# mean_sim_trained / 32, computed once into <out>/matched_weight.txt). Both then weigh the
+# simulated gradients the same on average; only `weight` takes the weight off the small batches.
+#   seeds 20-39, CartPole-v0, 200 episodes, the pinned binary of study_figure2 (62867a0, AVX2 cap);
+#   new arms: adaptive --sim-update scale:x=c; fixed1; fixed1 --sim-update scale:x=0.25;
+#   adaptive's and `weight`'s runs are the confirmatory test's (the same seeds, binary and flags),
+#   read from CONFIRM (default runs/study_figure2_confirm), whose 80 runs must all be there;
+#   primary: runs whose last 20% is at 200, pairs adaptive@sim_weight:adaptive@scale_matched and
+#   adaptive@scale_matched:adaptive, two-sided Fisher exact, Holm over the 2 pairs
+#   (<out>/all/statistics.md);
+#   a second question, its own test: fixed1@scale025:fixed1 on the same count, Fisher, alpha 0.05
+#   (does the CartPole-v1 result that down-weighting fixed1's simulated loss helps hold on v0?;
+#   <out>/fixed1/statistics.md).
+# Seeds run in blocks of 10 for every arm; the statistics are written only when all runs are
+# complete.
+#   scripts/study_figure2_simweight.sh [out, default runs/study_figure2_simweight] [CONFIRM, default runs/study_figure2_confirm]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+source scripts/study_lib.sh
+out="${1:-runs/study_figure2_simweight}"
+confirm="${2:-runs/study_figure2_confirm}"
+first=20 seeds=20
+# The confirmatory test's runs this test reads: all 80, before anything is written.
+for a in base/none base/adaptive sim_min16/adaptive sim_weight/adaptive; do
+  for ((s = first; s < first + seeds; s++)); do
+    [ -f "$confirm/$a/seed_$s/episodes.csv" ] || {
+      echo "study_figure2_simweight.sh: $confirm/$a/seed_$s/episodes.csv is missing; expected the confirmatory test's 80 complete runs (scripts/study_queue.sh restore)" >&2
+      exit 2; }
+  done
+done
+# The pin of study_figure2 and of the confirmatory test: their binary is copied when the
+# confirmatory test's folder holds it, else the commit is built.
+pin_binary "$out" paper_cartpole 62867a0c360ecda31e368af2648b7d6d75f9033f "$confirm"
+paper_study_setup study_figure2_simweight.sh "$out" "$seeds" CartPole-v0 200
+
+f="$out/matched_weight.txt"
+if [ ! -s "$f" ]; then
+  /usr/bin/python3 experiments/matched_horizon.py "$confirm/sim_weight/adaptive" "$seeds" 1 --first-seed "$first" \
+    --column mean_sim_trained --divide 32 > "$f.tmp" 2> "$out/matched_weight_source.txt" || {
+    cat "$out/matched_weight_source.txt" >&2; rm -f "$f.tmp"; exit 2; }
+  mv "$f.tmp" "$f"
+fi
+c="$(cat "$f")"
+
+for ((n = 10; n <= seeds; n += 10)); do
+  study_run scale_matched "$n" adaptive --first-seed "$first" --sim-update "scale:x=$c"
+  study_run base "$n" fixed1 --first-seed "$first"
+  study_run scale025 "$n" fixed1 --first-seed "$first" --sim-update scale:x=0.25
+done
+
+# The pre-set analysis needs every run: a failed one (its FAILED file says why) stops it here.
+for a in scale_matched/adaptive base/fixed1 scale025/fixed1; do
+  [ "$(find "$out/$a" -name episodes.csv | wc -l)" -eq "$seeds" ] || {
+    echo "study_figure2_simweight.sh: $out/$a has $(find "$out/$a" -name episodes.csv | wc -l) complete runs; expected $seeds before the statistics" >&2
+    exit 2; }
+done
+link_arms "$out" base base scale_matched scale025
+ln -sfn "$(realpath "$confirm/base/none")" "$out/all/none"
+ln -sfn "$(realpath "$confirm/base/adaptive")" "$out/all/adaptive"
+ln -sfn "$(realpath "$confirm/sim_weight/adaptive")" "$out/all/adaptive@sim_weight"
+window=$((episodes < 10 ? episodes : 10))
+stats=(--report --threshold 195 --window "$window" --detect 5 --ceiling 200)
+/usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/all" \
+  --pairs "adaptive@sim_weight:adaptive@scale_matched,adaptive@scale_matched:adaptive" > /dev/null
+mkdir -p "$out/fixed1"
+/usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/fixed1" \
+  --pairs "fixed1@scale025:fixed1" > /dev/null
+echo "study_figure2_simweight.sh: statistics in $out/all/statistics.md and $out/fixed1/statistics.md"
