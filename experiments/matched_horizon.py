@@ -47,6 +47,8 @@ def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
     if not 0 < m < cap:
         raise ValueError(f"{m} is outside (0, {cap})")
     source = f"from adaptive seeds {', '.join(map(str, used))}"
+    if column != "mean_horizon":
+        source = f"{column} / {divide:g} from seeds {', '.join(map(str, used))}"
     if failed:
         source += f"; diverged, left out: {', '.join(map(str, failed))}"
     return m, source
@@ -55,10 +57,13 @@ def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
 def main(argv):
     try:
         options = {"--first-seed": "0", "--column": "mean_horizon", "--divide": "1"}
-        positional = []
+        positional, given = [], set()
         i = 0
         while i < len(argv):
             if argv[i] in options:
+                if argv[i] in given:
+                    raise ValueError(f"{argv[i]} is given twice")
+                given.add(argv[i])
                 if i + 1 >= len(argv):
                     raise ValueError(f"{argv[i]} needs a value")
                 options[argv[i]] = argv[i + 1]

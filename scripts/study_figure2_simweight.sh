@@ -17,7 +17,8 @@
 #   seeds 20-39, CartPole-v0, 200 episodes, the pinned binary of study_figure2 (62867a0, AVX2 cap);
 #   new arms: adaptive --sim-update scale:x=c; fixed1; fixed1 --sim-update scale:x=0.25;
 #   adaptive's and `weight`'s runs are the confirmatory test's (the same seeds, binary and flags),
-#   read from CONFIRM (default runs/study_figure2_confirm), whose 80 runs must all be there;
+#   read from CONFIRM (default runs/study_figure2_confirm), whose 60 runs of those three arms
+#   (none, adaptive, weight) must all be there, and c must come out as the 0.53 written down;
 #   primary: runs whose last 20% is at 200, pairs adaptive@sim_weight:adaptive@scale_matched and
 #   adaptive@scale_matched:adaptive, two-sided Fisher exact, Holm over the 2 pairs
 #   (<out>/all/statistics.md);
@@ -34,11 +35,11 @@ source scripts/study_lib.sh
 out="${1:-runs/study_figure2_simweight}"
 confirm="${2:-runs/study_figure2_confirm}"
 first=20 seeds=20
-# The confirmatory test's runs this test reads: all 80, before anything is written.
-for a in base/none base/adaptive sim_min16/adaptive sim_weight/adaptive; do
+# The confirmatory test's runs this test reads (none, adaptive, weight), before anything is written.
+for a in base/none base/adaptive sim_weight/adaptive; do
   for ((s = first; s < first + seeds; s++)); do
     [ -f "$confirm/$a/seed_$s/episodes.csv" ] || {
-      echo "study_figure2_simweight.sh: $confirm/$a/seed_$s/episodes.csv is missing; expected the confirmatory test's 80 complete runs (scripts/study_queue.sh restore)" >&2
+      echo "study_figure2_simweight.sh: $confirm/$a/seed_$s/episodes.csv is missing; expected the confirmatory test's complete runs of seeds 20-39 (scripts/study_queue.sh restore)" >&2
       exit 2; }
   done
 done
@@ -51,10 +52,13 @@ f="$out/matched_weight.txt"
 if [ ! -s "$f" ]; then
   /usr/bin/python3 experiments/matched_horizon.py "$confirm/sim_weight/adaptive" "$seeds" 1 --first-seed "$first" \
     --column mean_sim_trained --divide 32 > "$f.tmp" 2> "$out/matched_weight_source.txt" || {
-    cat "$out/matched_weight_source.txt" >&2; rm -f "$f.tmp"; exit 2; }
+    cat "$out/matched_weight_source.txt" >&2; rm -f "$f.tmp" "$out/matched_weight_source.txt"; exit 2; }
   mv "$f.tmp" "$f"
 fi
 c="$(cat "$f")"
+# The value written down before the runs (docs/results.md): another CONFIRM folder giving
+# another c would be another test.
+[ "$c" = 0.53 ] || { echo "study_figure2_simweight.sh: c = $c from $confirm; expected 0.53, the value the test was written down with" >&2; exit 2; }
 
 for ((n = 10; n <= seeds; n += 10)); do
   study_run scale_matched "$n" adaptive --first-seed "$first" --sim-update "scale:x=$c"
@@ -79,4 +83,10 @@ stats=(--report --threshold 195 --window "$window" --detect 5 --ceiling 200)
 mkdir -p "$out/fixed1"
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/fixed1" \
   --pairs "fixed1@scale025:fixed1" > /dev/null
+# Descriptive: each adaptive arm's own mean weight per learning step, picked / 32 (scale c's
+# applied weight is c on the steps with an update and 0 on the rest).
+for a in adaptive adaptive@sim_weight adaptive@scale_matched; do
+  echo "$a: $(/usr/bin/python3 experiments/matched_horizon.py "$out/all/$a" "$seeds" 2 --first-seed "$first" \
+    --column mean_sim_trained --divide 32 2> /dev/null) mean picked / 32"
+done > "$out/all/picked_weights.txt"
 echo "study_figure2_simweight.sh: statistics in $out/all/statistics.md and $out/fixed1/statistics.md"

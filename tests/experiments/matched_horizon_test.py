@@ -40,6 +40,7 @@ with tempfile.TemporaryDirectory() as t:
     check('seeds 0' in err, f'the source line said {err!r}')
     rc, out, err = run(arm, '1', '1', '--column', 'mean_sim_trained', '--divide', '32')
     check((rc, out) == (0, '0.83'), f'seed 0 mean_sim_trained / 32: got {rc} {out!r}, expected 0.83 = 800 / 30 / 32')
+    check('mean_sim_trained / 32 from seeds 0' in err, f'the source line said {err!r}')
     rc, out, err = run(arm, '3', '20')
     check((rc, out) == (0, '2.17'), f'seeds 0-2: got {rc} {out!r}, expected 2.17 = (70 + 60) / 60')
     check('diverged, left out: 1' in err, f'the diverged seed was not named: {err!r}')
@@ -53,6 +54,7 @@ with tempfile.TemporaryDirectory() as t:
            ((arm, '1', '20', '--first-seed', '-1'), '--first-seed -1'),
            ((arm, '1', '20', '--frist-seed', '1'), "'--frist-seed'"),
            ((arm, '1'), '2 positional'),
+           ((arm, '1', '20', '--divide', '2', '--divide', '4'), '--divide is given twice'),
            ((os.path.join(t, 'arm', 'seed_1'), '1', '20'), 'seed 0')]  # a folder without runs
     for args, named in bad:
         rc, out, err = run(*args)
