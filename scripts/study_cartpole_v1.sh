@@ -18,9 +18,10 @@
 #      infoprop, steve) at their documented defaults, seeds 0-9, --preset defaults (issue 15
 #      part 4d, the CartPole-v1 column of the rule laboratory);
 #   3. the extras, into <out>/<preset>_extras, in blocks of 10 up to EXTRA_SEEDS;
-#   4. <out>/all: a symlink per arm, <strategy>@<preset>, and the corrected statistics
-#      (experiments/strategy_differences.py --report) of each preset and between presets;
-#      <out>/rules: the rule laboratory's arms at seeds 0-9, each against none and random-stop.
+#   4. <out>/report: the corrected statistics (scripts/study_cartpole_v1_stats.sh, which runs
+#      experiments/strategy_differences.py --report) of each preset, between presets and of the
+#      extras; <out>/rules: the rule laboratory's arms at seeds 0-9, each against none and
+#      random-stop.
 # Each invocation appends its wall seconds to <out>/invocations.txt. The binary is built and
 # copied to <out>/.bin on the first invocation and used by every later one (its commit in
 # <out>/.bin/commit): remove <out>/.bin only together with the runs it made.
@@ -75,25 +76,12 @@ for ((n = 10; n <= extra_seeds; n += 10)); do
   for p in "${presets[@]}"; do run "$p" "$out/${p}_extras" "$n" fixed2,fixed3,fixed10,adaptive-unnorm; done
 done
 
-# Statistics: per preset, the primary arms against none and random-stop (Holm over the pairs of
-# each metric); between presets, each primary arm under paper against itself under defaults.
-mkdir -p "$out/all"
-for p in "${presets[@]}"; do
-  for d in "$out/$p" "$out/${p}_extras"; do
-    [ -d "$d" ] || continue
-    for s in "$d"/*/; do
-      s="$(basename "$s")"
-      [ -n "$(ls "$d/$s" | grep '^seed_' || true)" ] || continue
-      ln -sfn "$(realpath "$d/$s")" "$out/all/$s@$p"
-    done
-  done
-done
+# Statistics (scripts/study_cartpole_v1_stats.sh, into <out>/report): per preset, the primary
+# arms against none and random-stop (Holm over the pairs of each metric); between presets, each
+# primary arm under paper against itself under defaults; per preset, the extras against none and
+# random-stop on their seeds.
+bash scripts/study_cartpole_v1_stats.sh "$out" "$seeds" "$out/report" "$extra_seeds"
 stats=(--report --threshold 475 --window $((episodes < 10 ? episodes : 10)) --detect 25)
-for p in "${presets[@]}"; do
-  r="${rs[$p]}"
-  /usr/bin/python3 experiments/strategy_differences.py "$out/$p" "${stats[@]}" --write "$out/$p" \
-    --pairs "adaptive:none,fixed1:none,fixed5:none,$r:none,adaptive:$r,adaptive:fixed1,adaptive:fixed5" > /dev/null
-done
 # The rule laboratory's CartPole column: every rule against none and against random-stop (Holm
 # over the 16 pairs of each metric), on the seeds all of them have (0-9), in <out>/rules.
 r="${rs[defaults]}"
@@ -109,8 +97,4 @@ for s in none fixed1 fixed5 adaptive "$r" ${rules//,/ }; do
   [ "$s" = none ] || [ "$s" = "$r" ] || pairs+="$s:$r,"
 done
 /usr/bin/python3 experiments/strategy_differences.py "$out/rules" "${stats[@]}" --write "$out/rules" --pairs "${pairs%,}" > /dev/null
-pairs=""
-for s in none fixed1 fixed5 adaptive; do pairs+="$s@paper:$s@defaults,"; done
-pairs+="${rs[paper]}@paper:${rs[defaults]}@defaults"
-/usr/bin/python3 experiments/strategy_differences.py "$out/all" "${stats[@]}" --write "$out/all" --pairs "$pairs" > /dev/null
-echo "study_cartpole_v1.sh: statistics in $out/{defaults,paper,all,rules}/statistics.md"
+echo "study_cartpole_v1.sh: statistics in $out/report/*/statistics.md and $out/rules/statistics.md"
