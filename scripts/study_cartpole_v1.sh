@@ -42,6 +42,10 @@ extra_seeds="${3:-20}"
   echo "study_cartpole_v1.sh: EXTRA_SEEDS '$extra_seeds' is not 0 or a positive multiple of 10; expected e.g. 20 (blocks of 10 seeds; 0 skips the extras)" >&2
   exit 2
 }
+(( extra_seeds <= seeds )) || {
+  echo "study_cartpole_v1.sh: EXTRA_SEEDS $extra_seeds exceeds SEEDS $seeds; expected at most SEEDS (the extras are compared with the primary arms' none and random stop of the same seeds)" >&2
+  exit 2
+}
 source scripts/study_lib.sh
 export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 pin_binary "$out" paper_cartpole

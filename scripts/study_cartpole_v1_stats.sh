@@ -10,16 +10,20 @@
 #                        seeds 0 .. EXTRA_SEEDS-1, each against none and the matched random stop
 #                        of the same seeds (Holm over the 8 pairs)
 # Each folder holds links to the runs it used (<arm>/seed_<k>), statistics.md,
-# per_run_metrics.csv and the performance profiles. Every run a report needs must be complete,
-# else the script stops, naming it, before any report is written.
+# per_run_metrics.csv and the performance profiles. Every run a report needs must be complete or
+# diverged (a FAILED file), else the script stops, naming it, before any report is written; a
+# diverged run is left out of the reports (their run counts show it) and listed in DEST/failed.txt.
 #   scripts/study_cartpole_v1_stats.sh OUT SEEDS DEST [EXTRA_SEEDS, default 0]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 [ $# -ge 3 ] && [ $# -le 4 ] || { echo "study_cartpole_v1_stats.sh: expected OUT SEEDS DEST [EXTRA_SEEDS], got $# arguments" >&2; exit 2; }
-out="$1" seeds="$2" dest="$3" extra="${4:-0}"
+out="$1" seeds="$2" dest="${3%/}" extra="${4:-0}"
+[ -n "$dest" ] || { echo "study_cartpole_v1_stats.sh: DEST '$3' is empty or the root; expected a folder for the reports" >&2; exit 2; }
 [[ "$seeds" =~ ^[1-9][0-9]*$ ]] || { echo "study_cartpole_v1_stats.sh: SEEDS '$seeds' is not a positive integer; expected e.g. 20" >&2; exit 2; }
 [[ "$extra" =~ ^(0|[1-9][0-9]*)$ ]] || { echo "study_cartpole_v1_stats.sh: EXTRA_SEEDS '$extra' is not 0 or a positive integer; expected e.g. 20" >&2; exit 2; }
+# The extras are compared with none and the random stop of their own seeds.
+[ "$extra" -le "$seeds" ] || { echo "study_cartpole_v1_stats.sh: EXTRA_SEEDS $extra exceeds SEEDS $seeds; expected at most SEEDS (the extras' none and random stop come from the primary blocks)" >&2; exit 2; }
 presets=(defaults paper)
 extras=(fixed2 fixed3 fixed10 adaptive-unnorm)
 declare -A rs
@@ -28,18 +32,28 @@ for p in "${presets[@]}"; do
   rs[$p]="random-stop:mean=$(cat "$out/$p/matched_horizon.txt")"
 done
 
-# need FOLDER N: FOLDER/seed_0 .. seed_<N-1> all complete.
+# need FOLDER N: FOLDER/seed_0 .. seed_<N-1> each complete or diverged; the diverged ones are
+# added to `failed`.
+failed=""
 need() {
   local k
   for ((k = 0; k < $2; k++)); do
-    [ -f "$1/seed_$k/episodes.csv" ] || { echo "study_cartpole_v1_stats.sh: $1/seed_$k has no complete run; expected seeds 0-$(($2 - 1)) complete" >&2; exit 2; }
+    [ -f "$1/seed_$k/episodes.csv" ] && continue
+    if [ -f "$1/seed_$k/FAILED" ]; then
+      [[ "$failed" == *"$1/seed_$k"$'\n'* ]] || failed+="$1/seed_$k"$'\n'
+      continue
+    fi
+    echo "study_cartpole_v1_stats.sh: $1/seed_$k is neither complete nor diverged; expected seeds 0-$(($2 - 1)) finished" >&2
+    exit 2
   done
 }
-# link DIR NAME FOLDER N: DIR/NAME/seed_<k> -> FOLDER/seed_<k>, k < N.
+# link DIR NAME FOLDER N: DIR/NAME/seed_<k> -> FOLDER/seed_<k>, k < N, for the complete runs.
 link() {
   local k
   mkdir -p "$1/$2"
-  for ((k = 0; k < $4; k++)); do ln -sfn "$(realpath "$3/seed_$k")" "$1/$2/seed_$k"; done
+  for ((k = 0; k < $4; k++)); do
+    [ ! -f "$3/seed_$k/episodes.csv" ] || ln -sfn "$(realpath "$3/seed_$k")" "$1/$2/seed_$k"
+  done
 }
 primary() { echo none fixed1 fixed5 adaptive "${rs[$1]}"; }
 
@@ -59,6 +73,8 @@ report() {  # DIR PAIRS
 }
 rm -rf "$dest.tmp"
 mkdir -p "$dest.tmp"
+printf '%s' "$failed" > "$dest.tmp/failed.txt"
+[ -z "$failed" ] || printf 'study_cartpole_v1_stats.sh: diverged, left out of the reports:\n%s' "$failed" >&2
 for p in "${presets[@]}"; do
   for a in $(primary "$p"); do link "$dest.tmp/$p" "$a" "$out/$p/$a" "$seeds"; done
   r="${rs[$p]}"
