@@ -79,6 +79,9 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME experiments.compare_runs
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/compare_runs_test.py
             ${PROJECT_SOURCE_DIR}/experiments/compare_runs.py)
+  add_test(NAME experiments.ceiling_power
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/ceiling_power_test.py
+            ${PROJECT_SOURCE_DIR}/experiments/ceiling_power.py)
   add_test(NAME experiments.matched_horizon
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/matched_horizon_test.py
             ${PROJECT_SOURCE_DIR}/experiments/matched_horizon.py)
