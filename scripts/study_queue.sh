@@ -16,8 +16,8 @@
 # hypothesis (30 seeds: its 10-seed result, docs/results.md, needs 27 per arm), the Figure 2
 # ablations (about 2.5-3 h of the queue, a whole part of the issue), their confirmatory test on
 # fresh seeds 20-39 (80 runs, 101 min measured, beside a CI for 35 of them), the simulated-weight
-# test on the same seeds (60 runs, about 1 h; put before the CartPole-v1 blocks while block 2 was
-# running, so that part 4b closes sooner), then the CartPole-v1 study (blocks 2-4 and the
+# test on the same seeds (60 runs, 74 min measured, beside a CI for 40 of them; put before the
+# CartPole-v1 blocks while block 2 was running, so that part 4b closed sooner), then the CartPole-v1 study (blocks 2-4 and the
 # extras, about 12 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
