@@ -10,8 +10,9 @@ counts of runs at the ceiling, and the runs per arm a difference of rates would 
       the smallest N per arm (2..500) at which `two` reaches power W (default 0.8). Exact powers
       of a discrete test are not monotone in N: the N printed is the first that reaches W.
 The test is strategy_differences.fisher_exact (R's fisher.test). Holm's first step over m pairs is
-alpha / m: pass that as --alpha. Bad input exits 2 naming the value. Plain Python 3.
+alpha / m: pass that as --alpha (before or after the command). Bad input exits 2 naming the value.\nPlain Python 3.
 """
+import argparse
 import math
 import os
 import sys
@@ -54,64 +55,91 @@ def seeds(p0, p1, alpha, power):
     return None
 
 
-def rate(text, name):
-    r = float(text)
+def rate(text):
+    """An argparse type: a probability in [0, 1]."""
+    try:
+        r = float(text)
+    except ValueError:
+        r = float("nan")
     if not 0.0 <= r <= 1.0:
-        raise ValueError(f"{name} {text} is not a rate in [0, 1]")
+        raise argparse.ArgumentTypeError(f"'{text}' is not a rate in [0, 1]")
     return r
 
 
-def main(argv):
+def rates(text):
+    return [rate(r) for r in text.split(",")]
+
+
+def count(low):
+    """An argparse type: an integer >= low."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            v = None
+        if v is None or v < low:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer >= {low}")
+        return v
+    return parse
+
+
+def known_count(text):
+    """An argparse type: K/M with 0 <= K <= M, M >= 1."""
+    k, _, m = text.partition("/")
     try:
-        opts = {"--alpha": 0.05, "--power": 0.8}
-        below, pos, i = False, [], 0
-        while i < len(argv):
-            if argv[i] in opts:
-                if i + 1 >= len(argv):
-                    raise ValueError(f"{argv[i]} needs a value")
-                opts[argv[i]] = float(argv[i + 1])
-                i += 2
-            elif argv[i] == "--below":
-                below, i = True, i + 1
-            elif argv[i].startswith("--"):
-                raise ValueError(f"option '{argv[i]}' is unknown")
-            else:
-                pos.append(argv[i])
-                i += 1
-        alpha, target = opts["--alpha"], opts["--power"]
-        if not 0.0 < alpha < 1.0:
-            raise ValueError(f"--alpha {alpha} is not in (0, 1)")
-        if not 0.0 < target < 1.0:
-            raise ValueError(f"--power {target} is not in (0, 1)")
-        if not pos:
-            raise ValueError("no command given")
-        cmd = pos[0]
-        if cmd == "known" and len(pos) == 4:
-            k, m = (int(v) for v in pos[1].split("/"))
-            n = int(pos[2])
-            if not (0 <= k <= m and m >= 1 and n >= 1):
-                raise ValueError(f"K/M {pos[1]} and N {pos[2]} must be counts with 0 <= K <= M, M >= 1, N >= 1")
-            rates = [rate(r, "RATE") for r in pos[3].split(",")]
-            for r in rates:
-                print(f"rate {r:g}: power {power_known(k, m, n, r, alpha, below):.2f}")
-        elif cmd == "two" and len(pos) == 4:
-            p0, p1, n = rate(pos[1], "P0"), rate(pos[2], "P1"), int(pos[3])
-            if n < 1:
-                raise ValueError(f"N {n} must be >= 1")
-            print(f"power {power_two(p0, p1, n, alpha):.2f}")
-        elif cmd == "seeds" and len(pos) == 3:
-            p0, p1 = rate(pos[1], "P0"), rate(pos[2], "P1")
-            if p1 <= p0:
-                raise ValueError(f"P1 {p1:g} must exceed P0 {p0:g}")
-            n = seeds(p0, p1, alpha, target)
-            print(f"{n if n else 'more than 500'} runs per arm")
-        else:
-            raise ValueError(f"'{' '.join(pos)}' is not a command with its arguments")
-    except ValueError as e:
-        print(f"ceiling_power: {e}; expected known K/M N RATES | two P0 P1 N | seeds P0 P1 (see --help in the docstring)",
-              file=sys.stderr)
-        sys.exit(2)
+        k, m = int(k), int(m)
+    except ValueError:
+        k = m = -1
+    if not (0 <= k <= m and m >= 1):
+        raise argparse.ArgumentTypeError(f"'{text}' is not K/M with 0 <= K <= M, M >= 1")
+    return k, m
+
+
+def open_unit(text):
+    """An argparse type: a number in (0, 1)."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not 0.0 < v < 1.0:
+        raise argparse.ArgumentTypeError(f"'{text}' is not in (0, 1)")
+    return v
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="ceiling_power", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--alpha", type=open_unit, default=0.05, help="level of the test (Holm's first step: alpha / m)")
+    sub = ap.add_subparsers(dest="command", metavar="known|two|seeds", required=True)
+    known = sub.add_parser("known", help="power against a known count")
+    known.add_argument("ref", metavar="K/M", type=known_count)
+    known.add_argument("n", metavar="N", type=count(1))
+    known.add_argument("rates", metavar="RATE[,RATE...]", type=rates)
+    known.add_argument("--below", action="store_true", help="the new arm under the known count")
+    two = sub.add_parser("two", help="power of arm b above arm a")
+    two.add_argument("p0", metavar="P0", type=rate)
+    two.add_argument("p1", metavar="P1", type=rate)
+    two.add_argument("n", metavar="N", type=count(1))
+    need = sub.add_parser("seeds", help="runs per arm for a power")
+    need.add_argument("p0", metavar="P0", type=rate)
+    need.add_argument("p1", metavar="P1", type=rate)
+    need.add_argument("--power", type=open_unit, default=0.8, help="target power")
+    # --alpha is accepted before or after the command.
+    for p in (known, two, need):
+        p.add_argument("--alpha", type=open_unit, default=argparse.SUPPRESS, help="as above")
+    args = ap.parse_args(argv)
+    if args.command == "known":
+        k, m = args.ref
+        for r in args.rates:
+            print(f"rate {r:g}: power {power_known(k, m, args.n, r, args.alpha, args.below):.2f}")
+    elif args.command == "two":
+        print(f"power {power_two(args.p0, args.p1, args.n, args.alpha):.2f}")
+    else:
+        if args.p1 <= args.p0:
+            need.error(f"P1 {args.p1:g} must exceed P0 {args.p0:g}")
+        n = seeds(args.p0, args.p1, args.alpha, args.power)
+        print(f"{n if n else 'more than 500'} runs per arm")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

@@ -14,10 +14,34 @@ accepts that range). Plain Python 3, standard library only.
   e.g. the mean simulated-loss weight of `--sim-update weight` (picked / N_rollout, N_rollout 32):
   matched_horizon.py <folder>/adaptive 20 1 --first-seed 20 --column mean_sim_trained --divide 32
 """
+import argparse
 import csv
 import math
 import os
 import sys
+
+
+def count(low):
+    """An argparse type: an integer >= low (argparse's error names the argument and the value)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            v = None
+        if v is None or v < low:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer >= {low}")
+        return v
+    return parse
+
+
+def positive_finite(text):
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"'{text}' is not a positive finite number")
+    return v
 
 
 def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
@@ -54,43 +78,23 @@ def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
     return m, source
 
 
-def main(argv):
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="matched_horizon", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("folder", metavar="FOLDER", help="an arm's folder of seed_<k> runs")
+    ap.add_argument("seeds", metavar="SEEDS", type=count(1), help="runs to read")
+    ap.add_argument("cap", metavar="CAP", type=count(1), help="m must lie in (0, CAP)")
+    ap.add_argument("--first-seed", type=count(0), default=0, help="first seed read")
+    ap.add_argument("--column", default="mean_horizon", help="episodes.csv column averaged")
+    ap.add_argument("--divide", type=positive_finite, default=1.0, help="divisor of the mean")
+    args = ap.parse_args(argv)
     try:
-        options = {"--first-seed": "0", "--column": "mean_horizon", "--divide": "1"}
-        positional, given = [], set()
-        i = 0
-        while i < len(argv):
-            if argv[i] in options:
-                if argv[i] in given:
-                    raise ValueError(f"{argv[i]} is given twice")
-                given.add(argv[i])
-                if i + 1 >= len(argv):
-                    raise ValueError(f"{argv[i]} needs a value")
-                options[argv[i]] = argv[i + 1]
-                i += 2
-            elif argv[i].startswith("--"):
-                raise ValueError(f"option '{argv[i]}' is unknown (expected --first-seed, --column or --divide)")
-            else:
-                positional.append(argv[i])
-                i += 1
-        if len(positional) != 3:
-            raise ValueError(f"{len(positional)} positional arguments given")
-        folder, seeds, cap = positional[0], int(positional[1]), int(positional[2])
-        first, divide = int(options["--first-seed"]), float(options["--divide"])
-        if seeds < 1 or cap < 1:
-            raise ValueError(f"SEEDS {seeds} and CAP {cap} must be positive")
-        if first < 0:
-            raise ValueError(f"--first-seed {first} must be >= 0")
-        if not divide > 0 or math.isinf(divide):
-            raise ValueError(f"--divide {options['--divide']} must be a positive finite number")
-        m, source = matched(folder, seeds, cap, first, options["--column"], divide)
+        m, source = matched(args.folder, args.seeds, args.cap, args.first_seed, args.column, args.divide)
     except ValueError as e:
-        print(f"matched_horizon: {e}; expected FOLDER SEEDS CAP [--first-seed F] [--column C] [--divide D] with complete runs",
-              file=sys.stderr)
-        sys.exit(2)
+        ap.error(f"{e}; expected complete runs")
     print(f"{m:.2f}")
     print(source, file=sys.stderr)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

@@ -3,21 +3,11 @@
 which all-against-none passes), values checked by enumeration in docs/results.md's simulated-weight
 test, and bad input exiting 2 with nothing on stdout.
   ceiling_power_test.py experiments/ceiling_power.py"""
-import subprocess, sys
+import os, sys
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from cli_check import check, check_rejected, run  # noqa: E402
 
 script = sys.argv[1]
-
-
-def run(*args):
-    p = subprocess.run([sys.executable, script, *args], capture_output=True, text=True)
-    return p.returncode, p.stdout.strip(), p.stderr
-
-
-def check(cond, what):
-    if not cond:
-        print(f'FAIL: {what}')
-        sys.exit(1)
-
 
 cases = [
     (('known', '0/20', '20', '1'), 'rate 1: power 1.00'),        # always 20/20 against 0/20
@@ -32,16 +22,15 @@ cases = [
     (('two', '0.35', '0.7', '20'), 'power 0.47'),
 ]
 for args, expected in cases:
-    rc, out, err = run(*args)
+    rc, out, err = run(script, *args)
     check((rc, out) == (0, expected), f'{args}: got {rc} {out!r} {err!r}, expected {expected!r}')
-rc, out, _ = run('two', '0.5', '0.5', '20')
+rc, out, _ = run(script, 'two', '0.5', '0.5', '20')
 check(rc == 0 and float(out.split()[1]) <= 0.025, f'equal rates: power {out!r} above alpha / 2')
 
-bad = [(('known', '21/20', '20', '0.5'), '21/20'), (('two', '1.5', '0.5', '20'), 'P0 1.5'),
-       (('seeds', '0.5', '0.4'), 'P1 0.4'), (('two', '0.1', '0.5', '20', '--alpha', '0'), '--alpha 0'),
-       (('seeds', '0.1', '0.5', '--power', '1'), '--power 1'), (('power', '1'), "'power 1'"),
-       (('two', '0.1', '0.5', '20', '--alfa', '0.1'), "'--alfa'"), ((), 'no command')]
-for args, named in bad:
-    rc, out, err = run(*args)
-    check(rc == 2 and out == '' and named in err, f'{args}: exit {rc}, stdout {out!r}, stderr {err!r}; expected exit 2 naming {named!r}')
+bad = [(('known', '21/20', '20', '0.5'), "K/M: '21/20'"), (('two', '1.5', '0.5', '20'), "P0: '1.5'"),
+       (('known', '1/20', '0', '0.5'), "N: '0'"), (('known', '1/20', '20', '0.5,x'), "'x'"),
+       (('seeds', '0.5', '0.4'), 'P1 0.4'), (('two', '0.1', '0.5', '20', '--alpha', '0'), "--alpha: '0'"),
+       (('seeds', '0.1', '0.5', '--power', '1'), "--power: '1'"), (('power', '1'), "'power'"),
+       (('two', '0.1', '0.5', '20', '--alfa', '0.1'), '--alfa'), ((), 'known|two|seeds')]
+check_rejected(script, bad)
 print('ceiling_power_test: ok')
