@@ -17,6 +17,7 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
+source scripts/study_lib.sh
 [ $# -ge 3 ] && [ $# -le 4 ] || { echo "study_cartpole_v1_stats.sh: expected OUT SEEDS DEST [EXTRA_SEEDS], got $# arguments" >&2; exit 2; }
 out="$1" seeds="$2" dest="${3%/}" extra="${4:-0}"
 [ -n "$dest" ] || { echo "study_cartpole_v1_stats.sh: DEST '$3' is empty or the root; expected a folder for the reports" >&2; exit 2; }
@@ -35,18 +36,7 @@ done
 # need FOLDER N: FOLDER/seed_0 .. seed_<N-1> each complete or diverged; the diverged ones are
 # added to `failed`.
 failed=""
-need() {
-  local k
-  for ((k = 0; k < $2; k++)); do
-    [ -f "$1/seed_$k/episodes.csv" ] && continue
-    if [ -f "$1/seed_$k/FAILED" ]; then
-      [[ "$failed" == *"$1/seed_$k"$'\n'* ]] || failed+="$1/seed_$k"$'\n'
-      continue
-    fi
-    echo "study_cartpole_v1_stats.sh: $1/seed_$k is neither complete nor diverged; expected seeds 0-$(($2 - 1)) finished" >&2
-    exit 2
-  done
-}
+need() { need_runs --diverged study_cartpole_v1_stats.sh "$1" 0 "$2" "seeds 0-$(($2 - 1)) finished"; }
 # link DIR NAME FOLDER N: DIR/NAME/seed_<k> -> FOLDER/seed_<k>, k < N, for the complete runs.
 link() {
   local k

@@ -12,7 +12,7 @@
 #     `weight` helps because it lowers that weight on average.
 # This script separates them with one arm: adaptive `--sim-update scale:x=c`, c the mean weight
 # `weight` gave on the confirmatory seeds (experiments/matched_horizon.py on its weight arm's
-# mean_sim_trained / 32, computed once into <out>/matched_weight.txt). Both then weigh the
+# mean_sim_trained / 32, computed once into <out>/matched_weight.txt by matched_value). Both then weigh the
 # simulated gradients the same on average; only `weight` takes the weight off the small batches.
 #   seeds 20-39, CartPole-v0, 200 episodes, the pinned binary of study_figure2 (62867a0, AVX2 cap);
 #   new arms: adaptive --sim-update scale:x=c; fixed1; fixed1 --sim-update scale:x=0.25;
@@ -37,25 +37,17 @@ confirm="${2:-runs/study_figure2_confirm}"
 first=20 seeds=20
 # The confirmatory test's runs this test reads (none, adaptive, weight), before anything is written.
 for a in base/none base/adaptive sim_weight/adaptive; do
-  for ((s = first; s < first + seeds; s++)); do
-    [ -f "$confirm/$a/seed_$s/episodes.csv" ] || {
-      echo "study_figure2_simweight.sh: $confirm/$a/seed_$s/episodes.csv is missing; expected the confirmatory test's complete runs of seeds 20-39 (scripts/study_queue.sh restore)" >&2
-      exit 2; }
-  done
+  need_runs study_figure2_simweight.sh "$confirm/$a" "$first" "$seeds" \
+    "the confirmatory test's complete runs of seeds 20-39 (scripts/study_queue.sh restore)"
 done
 # The pin of study_figure2 and of the confirmatory test: their binary is copied when the
 # confirmatory test's folder holds it, else the commit is built.
 pin_binary "$out" paper_cartpole 62867a0c360ecda31e368af2648b7d6d75f9033f "$confirm"
 paper_study_setup study_figure2_simweight.sh "$out" "$seeds" CartPole-v0 200
 
-f="$out/matched_weight.txt"
-if [ ! -s "$f" ]; then
-  /usr/bin/python3 experiments/matched_horizon.py "$confirm/sim_weight/adaptive" "$seeds" 1 --first-seed "$first" \
-    --column mean_sim_trained --divide 32 > "$f.tmp" 2> "$out/matched_weight_source.txt" || {
-    cat "$out/matched_weight_source.txt" >&2; rm -f "$f.tmp" "$out/matched_weight_source.txt"; exit 2; }
-  mv "$f.tmp" "$f"
-fi
-c="$(cat "$f")"
+matched_value "$out/matched_weight.txt" "$confirm/sim_weight/adaptive" "$seeds" 1 --first-seed "$first" \
+  --column mean_sim_trained --divide 32
+c="$matched"
 # The value written down before the runs (docs/results.md): another CONFIRM folder giving
 # another c would be another test.
 [ "$c" = 0.53 ] || { echo "study_figure2_simweight.sh: c = $c from $confirm; expected 0.53, the value the test was written down with" >&2; exit 2; }
@@ -68,9 +60,7 @@ done
 
 # The pre-set analysis needs every run: a failed one (its FAILED file says why) stops it here.
 for a in scale_matched/adaptive base/fixed1 scale025/fixed1; do
-  [ "$(find "$out/$a" -name episodes.csv | wc -l)" -eq "$seeds" ] || {
-    echo "study_figure2_simweight.sh: $out/$a has $(find "$out/$a" -name episodes.csv | wc -l) complete runs; expected $seeds before the statistics" >&2
-    exit 2; }
+  need_runs study_figure2_simweight.sh "$out/$a" "$first" "$seeds" "all $seeds runs complete before the statistics"
 done
 link_arms "$out" base base scale_matched scale025
 ln -sfn "$(realpath "$confirm/base/none")" "$out/all/none"

@@ -1,6 +1,6 @@
 # Shared pieces of the study scripts (sourced from the repository root, not run): a pinned
-# binary, a logged invocation, random-stop's matched mean horizon, and the opening of the
-# paper_cartpole studies.
+# binary, a logged invocation, a matched mean (random-stop's horizon), a check that runs are
+# complete, and the opening of the paper_cartpole studies.
 
 # Every study computes with the kernels' AVX2 builds, on any CPU that has AVX2 (the binary keeps
 # libtorch's own kernels at AVX2 too: models/kernels/isa.h), and with OpenBLAS's Haswell kernels
@@ -106,21 +106,48 @@ logged_run() {
   [ "$rc" -le 1 ] || { echo "$(basename "$0"): $label exited $rc" >&2; exit "$rc"; }
 }
 
-# matched_horizon FOLDER SEEDS CAP: sets `matched` to random-stop's mean matched to
-# FOLDER/adaptive's seeds 0 .. SEEDS-1 (experiments/matched_horizon.py), computed once and kept in
-# FOLDER/matched_horizon.txt (the seeds it came from in matched_horizon_source.txt), so that later
-# seeds use the same label. A failure stops the script.
-matched_horizon() {
-  local f="$1/matched_horizon.txt"
+# matched_value FILE ARGS...: sets `matched` to experiments/matched_horizon.py ARGS (a matched mean:
+# a horizon, a weight), computed once and kept in FILE (the seeds it came from in
+# FILE's <name>_source.txt beside it), so that later seeds and later calls use the same value. A
+# failure prints the tool's reason, leaves neither file and stops the script.
+matched_value() {
+  local f="$1" src="${1%.txt}_source.txt"
+  shift
   if [ ! -s "$f" ]; then
-    /usr/bin/python3 experiments/matched_horizon.py "$1/adaptive" "$2" "$3" > "$f.tmp" 2> "$1/matched_horizon_source.txt" || {
-      cat "$1/matched_horizon_source.txt" >&2
-      rm -f "$f.tmp" "$1/matched_horizon_source.txt"
+    /usr/bin/python3 experiments/matched_horizon.py "$@" > "$f.tmp" 2> "$src" || {
+      cat "$src" >&2
+      rm -f "$f.tmp" "$src"
       exit 2
     }
     mv "$f.tmp" "$f"
   fi
   matched="$(cat "$f")"
+}
+
+# matched_horizon FOLDER SEEDS CAP: sets `matched` to random-stop's mean matched to
+# FOLDER/adaptive's seeds 0 .. SEEDS-1, kept in FOLDER/matched_horizon.txt (matched_value).
+matched_horizon() { matched_value "$1/matched_horizon.txt" "$1/adaptive" "$2" "$3"; }
+
+# need_runs [--diverged] WHO FOLDER FIRST N HINT: FOLDER/seed_FIRST .. seed_<FIRST+N-1> each
+# complete (episodes.csv), else "WHO: FOLDER/seed_<k> is not complete; expected HINT" and exit 2,
+# before anything is computed from them. With --diverged a diverged run (a FAILED file) passes too
+# and is appended, one per line, to `failed` (once).
+need_runs() {
+  local diverged=0 k
+  [ "$1" != --diverged ] || { diverged=1; shift; }
+  for ((k = $3; k < $3 + $4; k++)); do
+    [ -f "$2/seed_$k/episodes.csv" ] && continue
+    if [ "$diverged" -eq 1 ] && [ -f "$2/seed_$k/FAILED" ]; then
+      [[ "${failed:-}" == *"$2/seed_$k"$'\n'* ]] || failed+="$2/seed_$k"$'\n'
+      continue
+    fi
+    if [ "$diverged" -eq 1 ]; then
+      echo "$1: $2/seed_$k is neither complete nor diverged; expected $5" >&2
+    else
+      echo "$1: $2/seed_$k is not complete; expected $5" >&2
+    fi
+    exit 2
+  done
 }
 
 # link_arms OUT BASE DIR...: links every arm folder of OUT/DIR that holds runs (seed_*) into

@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
-# scripts/study_lib.sh, pin_binary OUT NAME COMMIT FROM: a study pinned to a given commit records
-# its full hash and copies the binary of another study pinned to the same commit; a folder pinned
-# to another commit, or a COMMIT that is not one, is refused with both named and nothing written;
-# a FROM pinned to another commit is not copied from (the commit is built instead).
+# scripts/study_lib.sh.
+# pin_binary OUT NAME COMMIT FROM: a study pinned to a given commit records its full hash and
+# copies the binary of another study pinned to the same commit; a folder pinned to another commit,
+# or a COMMIT that is not one, is refused with both named and nothing written; a FROM pinned to
+# another commit is not copied from (the commit is built instead).
+# need_runs: complete runs pass; a missing or unfinished one stops with exit 2 naming it; with
+# --diverged a FAILED run passes and is listed once in `failed`.
+# matched_value: the tool runs once, its value and source kept; a failure leaves neither file.
 set -euo pipefail
 lib="$1"
 work="$(mktemp -d)"
@@ -51,4 +55,39 @@ rc=0; msg="$(pin d tool "$c2" from)" || rc=$?
 [[ "$msg" == *"building tool at $c2 failed"* ]] || fail "the build failure said '$msg'"
 [ ! -e d/.bin/tool ] || fail "d got from's binary of another commit"
 [ "$(git worktree list | wc -l)" -eq 1 ] || fail "a worktree was left behind"
+
+# need_runs, on seeds 3-5 of an arm: 3 and 4 complete, 5 diverged, 6 unfinished.
+for k in 3 4; do mkdir -p arm/seed_$k; : > arm/seed_$k/episodes.csv; done
+mkdir -p arm/seed_5 arm/seed_6; : > arm/seed_5/FAILED; : > arm/seed_6/checkpoint
+need() { ( source "$lib"; failed=""; need_runs "$@"; printf '%s' "$failed" ) 2>&1; }
+msg="$(need who arm 3 2 hint)" || fail "complete seeds 3-4 were refused: $msg"
+[ -z "$msg" ] || fail "complete seeds said '$msg'"
+rc=0; msg="$(need who arm 3 3 'seeds 3-5')" || rc=$?
+[ "$rc" -eq 2 ] && [ "$msg" = "who: arm/seed_5 is not complete; expected seeds 3-5" ] || fail "a diverged run without --diverged: exit $rc, '$msg'"
+msg="$(need --diverged who arm 3 3 hint)" || fail "--diverged refused a FAILED run: $msg"
+[ "$msg" = "arm/seed_5" ] || fail "--diverged listed '$msg', expected arm/seed_5"
+msg="$( ( source "$lib"; failed=""; need_runs --diverged w arm 5 1 h; need_runs --diverged w arm 5 1 h; printf '%s' "$failed" ) 2>&1)"
+[ "$msg" = "arm/seed_5" ] || fail "two calls listed '$msg', expected arm/seed_5 once"
+rc=0; msg="$(need --diverged who arm 3 4 'seeds 3-6')" || rc=$?
+[ "$rc" -eq 2 ] && [ "$msg" = "who: arm/seed_6 is neither complete nor diverged; expected seeds 3-6" ] || fail "an unfinished run: exit $rc, '$msg'"
+rc=0; msg="$(need who nosuch 0 1 h)" || rc=$?
+[ "$rc" -eq 2 ] && [[ "$msg" == *"nosuch/seed_0"* ]] || fail "a missing folder: exit $rc, '$msg'"
+
+# matched_value, with a stand-in tool that counts its calls and fails on the argument "bad".
+mkdir -p experiments m
+cat > experiments/matched_horizon.py <<'PY'
+import sys
+open("calls", "a").write("x")
+if "bad" in sys.argv:
+    sys.exit(print("no learning step", file=sys.stderr) or 2)
+print("1.25"); print("from seeds " + " ".join(sys.argv[1:]), file=sys.stderr)
+PY
+value() { ( source "$lib"; matched_value "$@"; echo "$matched" ) 2>&1; }
+[ "$(value m/h.txt arm 10 20)" = 1.25 ] || fail "matched_value did not give the tool's value"
+[ "$(value m/h.txt other 99 1)" = 1.25 ] || fail "the kept value was not used"
+[ "$(cat calls)" = x ] || fail "the tool ran $(wc -c < calls) times, expected once"
+[ "$(cat m/h_source.txt)" = "from seeds arm 10 20" ] || fail "the source file holds '$(cat m/h_source.txt)'"
+rc=0; msg="$(value m/bad.txt bad)" || rc=$?
+[ "$rc" -eq 2 ] && [ "$msg" = "no learning step" ] || fail "a failing tool: exit $rc, '$msg'"
+[ ! -e m/bad.txt ] && [ ! -e m/bad.txt.tmp ] && [ ! -e m/bad_source.txt ] || fail "a failing tool left files: $(ls m)"
 echo "study_lib_test: ok"
