@@ -10,7 +10,8 @@ counts of runs at the ceiling, and the runs per arm a difference of rates would 
       the smallest N per arm (2..500) at which `two` reaches power W (default 0.8). Exact powers
       of a discrete test are not monotone in N: the N printed is the first that reaches W.
 The test is strategy_differences.fisher_exact (R's fisher.test). Holm's first step over m pairs is
-alpha / m: pass that as --alpha (before or after the command). Bad input exits 2 naming the value.\nPlain Python 3.
+alpha / m: pass that as --alpha. Options go before or after the command. Bad input exits 2
+naming the value. Plain Python 3.
 """
 import argparse
 import math
@@ -18,6 +19,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import cli_types  # noqa: E402
 from strategy_differences import fisher_exact  # noqa: E402
 
 
@@ -55,32 +57,8 @@ def seeds(p0, p1, alpha, power):
     return None
 
 
-def rate(text):
-    """An argparse type: a probability in [0, 1]."""
-    try:
-        r = float(text)
-    except ValueError:
-        r = float("nan")
-    if not 0.0 <= r <= 1.0:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a rate in [0, 1]")
-    return r
-
-
 def rates(text):
     return [rate(r) for r in text.split(",")]
-
-
-def count(low):
-    """An argparse type: an integer >= low."""
-    def parse(text):
-        try:
-            v = int(text)
-        except ValueError:
-            v = None
-        if v is None or v < low:
-            raise argparse.ArgumentTypeError(f"'{text}' is not an integer >= {low}")
-        return v
-    return parse
 
 
 def known_count(text):
@@ -95,39 +73,40 @@ def known_count(text):
     return k, m
 
 
-def open_unit(text):
-    """An argparse type: a number in (0, 1)."""
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not 0.0 < v < 1.0:
-        raise argparse.ArgumentTypeError(f"'{text}' is not in (0, 1)")
-    return v
+rate = cli_types.real(0, 1, closed=True)
+unit = cli_types.real(0, 1)
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="ceiling_power", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--alpha", type=open_unit, default=0.05, help="level of the test (Holm's first step: alpha / m)")
+    ap = cli_types.parser("ceiling_power", __doc__)
     sub = ap.add_subparsers(dest="command", metavar="known|two|seeds", required=True)
-    known = sub.add_parser("known", help="power against a known count")
+    known = sub.add_parser("known", help="power against a known count", allow_abbrev=False)
     known.add_argument("ref", metavar="K/M", type=known_count)
-    known.add_argument("n", metavar="N", type=count(1))
+    known.add_argument("n", metavar="N", type=cli_types.count(1))
     known.add_argument("rates", metavar="RATE[,RATE...]", type=rates)
-    known.add_argument("--below", action="store_true", help="the new arm under the known count")
-    two = sub.add_parser("two", help="power of arm b above arm a")
+    two = sub.add_parser("two", help="power of arm b above arm a", allow_abbrev=False)
     two.add_argument("p0", metavar="P0", type=rate)
     two.add_argument("p1", metavar="P1", type=rate)
-    two.add_argument("n", metavar="N", type=count(1))
-    need = sub.add_parser("seeds", help="runs per arm for a power")
+    two.add_argument("n", metavar="N", type=cli_types.count(1))
+    need = sub.add_parser("seeds", help="runs per arm for a power", allow_abbrev=False)
     need.add_argument("p0", metavar="P0", type=rate)
     need.add_argument("p1", metavar="P1", type=rate)
-    need.add_argument("--power", type=open_unit, default=0.8, help="target power")
-    # --alpha is accepted before or after the command.
-    for p in (known, two, need):
-        p.add_argument("--alpha", type=open_unit, default=argparse.SUPPRESS, help="as above")
+    # The options go before or after the command: each is defined on both parsers, the
+    # subcommand's without a default so that it does not overwrite a value given before it.
+    for p, suppress in ((ap, False), (known, True), (two, True), (need, True)):
+        default = (lambda v: argparse.SUPPRESS if suppress else v)
+        p.add_argument("--alpha", type=unit, default=default(0.05), action=cli_types.Once,
+                       help="level of the test (Holm's first step: alpha / m)")
+        p.add_argument("--power", type=unit, default=default(None), action=cli_types.Once,
+                       help="seeds: target power (default 0.8)")
+        p.add_argument("--below", nargs=0, default=default(False), action=cli_types.Once,
+                       help="known: the new arm under the known count")
     args = ap.parse_args(argv)
+    cli_types.once_across_commands(ap, args)
+    if args.below and args.command != "known":
+        ap.error(f"--below is an option of known; expected it with known, not {args.command}")
+    if args.power is not None and args.command != "seeds":
+        ap.error(f"--power is an option of seeds; expected it with seeds, not {args.command}")
     if args.command == "known":
         k, m = args.ref
         for r in args.rates:
@@ -137,7 +116,7 @@ def main(argv=None):
     else:
         if args.p1 <= args.p0:
             need.error(f"P1 {args.p1:g} must exceed P0 {args.p0:g}")
-        n = seeds(args.p0, args.p1, args.alpha, args.power)
+        n = seeds(args.p0, args.p1, args.alpha, 0.8 if args.power is None else args.power)
         print(f"{n if n else 'more than 500'} runs per arm")
 
 

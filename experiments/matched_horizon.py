@@ -14,34 +14,13 @@ accepts that range). Plain Python 3, standard library only.
   e.g. the mean simulated-loss weight of `--sim-update weight` (picked / N_rollout, N_rollout 32):
   matched_horizon.py <folder>/adaptive 20 1 --first-seed 20 --column mean_sim_trained --divide 32
 """
-import argparse
 import csv
 import math
 import os
 import sys
 
-
-def count(low):
-    """An argparse type: an integer >= low (argparse's error names the argument and the value)."""
-    def parse(text):
-        try:
-            v = int(text)
-        except ValueError:
-            v = None
-        if v is None or v < low:
-            raise argparse.ArgumentTypeError(f"'{text}' is not an integer >= {low}")
-        return v
-    return parse
-
-
-def positive_finite(text):
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"'{text}' is not a positive finite number")
-    return v
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import cli_types  # noqa: E402
 
 
 def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
@@ -54,22 +33,22 @@ def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
             continue
         path = os.path.join(run, "episodes.csv")
         if not os.path.isfile(path):
-            raise ValueError(f"seed {seed} under {folder} is neither complete nor failed")
+            raise ValueError(f"seed {seed} under {folder} is neither complete nor failed; expected every run finished")
         used.append(seed)
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
             if column not in (reader.fieldnames or []):
-                raise ValueError(f"{path} has no column '{column}'")
+                raise ValueError(f"{path} has no column '{column}'; expected one of {', '.join(reader.fieldnames or [])}")
             for r in reader:
                 h = float(r[column])
                 if not math.isnan(h):
                     num += h * int(r["length"])
                     den += int(r["length"])
     if den == 0:
-        raise ValueError(f"the runs under {folder} have no learning step")
+        raise ValueError(f"the runs under {folder} have no learning step; expected runs with rollouts")
     m = round(num / den / divide, 2)
     if not 0 < m < cap:
-        raise ValueError(f"{m} is outside (0, {cap})")
+        raise ValueError(f"m = {m} is outside (0, {cap}); expected a mean inside it (CAP)")
     source = f"from adaptive seeds {', '.join(map(str, used))}"
     if column != "mean_horizon":
         source = f"{column} / {divide:g} from seeds {', '.join(map(str, used))}"
@@ -79,19 +58,20 @@ def matched(folder, seeds, cap, first=0, column="mean_horizon", divide=1.0):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="matched_horizon", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = cli_types.parser("matched_horizon", __doc__)
     ap.add_argument("folder", metavar="FOLDER", help="an arm's folder of seed_<k> runs")
-    ap.add_argument("seeds", metavar="SEEDS", type=count(1), help="runs to read")
-    ap.add_argument("cap", metavar="CAP", type=count(1), help="m must lie in (0, CAP)")
-    ap.add_argument("--first-seed", type=count(0), default=0, help="first seed read")
-    ap.add_argument("--column", default="mean_horizon", help="episodes.csv column averaged")
-    ap.add_argument("--divide", type=positive_finite, default=1.0, help="divisor of the mean")
+    ap.add_argument("seeds", metavar="SEEDS", type=cli_types.count(1), help="runs to read")
+    ap.add_argument("cap", metavar="CAP", type=cli_types.count(1), help="m must lie in (0, CAP)")
+    ap.add_argument("--first-seed", type=cli_types.count(0), default=0, action=cli_types.Once, help="first seed read")
+    ap.add_argument("--column", default="mean_horizon", action=cli_types.Once, help="episodes.csv column averaged")
+    ap.add_argument("--divide", type=cli_types.real(0, math.inf), default=1.0, action=cli_types.Once,
+                    help="divisor of the mean")
     args = ap.parse_args(argv)
     try:
         m, source = matched(args.folder, args.seeds, args.cap, args.first_seed, args.column, args.divide)
     except ValueError as e:
-        ap.error(f"{e}; expected complete runs")
+        print(f"matched_horizon: {e}", file=sys.stderr)
+        sys.exit(2)
     print(f"{m:.2f}")
     print(source, file=sys.stderr)
 

@@ -58,7 +58,7 @@ for ((n = 10; n <= seeds; n += 10)); do
   study_run scale025 "$n" fixed1 --first-seed "$first" --sim-update scale:x=0.25
 done
 
-# The pre-set analysis needs every run: a failed one (its FAILED file says why) stops it here.
+# The pre-set analysis needs every run: a failed one stops it here (need_runs quotes its FAILED file).
 for a in scale_matched/adaptive base/fixed1 scale025/fixed1; do
   need_runs study_figure2_simweight.sh "$out/$a" "$first" "$seeds" "all $seeds runs complete before the statistics"
 done

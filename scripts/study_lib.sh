@@ -129,22 +129,29 @@ matched_value() {
 matched_horizon() { matched_value "$1/matched_horizon.txt" "$1/adaptive" "$2" "$3"; }
 
 # need_runs [--diverged] WHO FOLDER FIRST N HINT: FOLDER/seed_FIRST .. seed_<FIRST+N-1> each
-# complete (episodes.csv), else "WHO: FOLDER/seed_<k> is not complete; expected HINT" and exit 2,
-# before anything is computed from them. With --diverged a diverged run (a FAILED file) passes too
-# and is appended, one per line, to `failed` (once).
+# complete (episodes.csv), else "WHO: FOLDER/seed_<k> is not complete (...); expected HINT" and
+# exit 2, before anything is computed from them (a FAILED file's first line is quoted). With
+# --diverged a diverged run (a FAILED file) passes too and is appended, one per line, to `failed`
+# (once); an unfinished one stops with "... is neither complete nor diverged; expected HINT".
 need_runs() {
-  local diverged=0 k
+  local diverged=0 k why
   [ "$1" != --diverged ] || { diverged=1; shift; }
+  [[ "${3:-}" =~ ^[0-9]+$ && "${4:-}" =~ ^[1-9][0-9]*$ ]] || {
+    echo "need_runs: FIRST '${3:-}' and N '${4:-}' are not a seed >= 0 and a count >= 1; expected e.g. need_runs WHO FOLDER 0 10 HINT" >&2
+    exit 2; }
   for ((k = $3; k < $3 + $4; k++)); do
     [ -f "$2/seed_$k/episodes.csv" ] && continue
-    if [ "$diverged" -eq 1 ] && [ -f "$2/seed_$k/FAILED" ]; then
-      [[ "${failed:-}" == *"$2/seed_$k"$'\n'* ]] || failed+="$2/seed_$k"$'\n'
-      continue
-    fi
-    if [ "$diverged" -eq 1 ]; then
+    if [ -f "$2/seed_$k/FAILED" ]; then
+      if [ "$diverged" -eq 1 ]; then
+        [[ "${failed:-}" == *"$2/seed_$k"$'\n'* ]] || failed+="$2/seed_$k"$'\n'
+        continue
+      fi
+      why="$(head -1 "$2/seed_$k/FAILED")"
+      echo "$1: $2/seed_$k is not complete (its FAILED file: ${why:-empty}); expected $5" >&2
+    elif [ "$diverged" -eq 1 ]; then
       echo "$1: $2/seed_$k is neither complete nor diverged; expected $5" >&2
     else
-      echo "$1: $2/seed_$k is not complete; expected $5" >&2
+      echo "$1: $2/seed_$k is not complete (not finished); expected $5" >&2
     fi
     exit 2
   done

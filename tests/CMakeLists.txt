@@ -116,8 +116,9 @@ endif()
 add_test(NAME scripts.study_snapshot
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/study_snapshot_test.sh ${PROJECT_SOURCE_DIR}/scripts/study_snapshot.sh)
 
-# scripts/study_lib.sh's pin_binary with a given commit (a study computed by another's code).
-add_test(NAME scripts.study_lib_pin
+# scripts/study_lib.sh: pin_binary with a given commit (a study computed by another's code),
+# need_runs and matched_value.
+add_test(NAME scripts.study_lib
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/study_lib_test.sh ${PROJECT_SOURCE_DIR}/scripts/study_lib.sh)
 
 add_test(NAME scripts.study_queue_status COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/study_queue.sh status)

@@ -24,6 +24,11 @@ cases = [
 for args, expected in cases:
     rc, out, err = run(script, *args)
     check((rc, out) == (0, expected), f'{args}: got {rc} {out!r} {err!r}, expected {expected!r}')
+# The options may come before the command too.
+for args, expected in [(('--alpha', '0.025', '--below', 'known', '13/20', '20', '0.2'), 'rate 0.2: power 0.80'),
+                       (('--power', '0.9', 'seeds', '0.3', '0.6'), '61 runs per arm')]:
+    rc, out, err = run(script, *args)
+    check((rc, out) == (0, expected), f'{args}: got {rc} {out!r} {err!r}, expected {expected!r}')
 rc, out, _ = run(script, 'two', '0.5', '0.5', '20')
 check(rc == 0 and float(out.split()[1]) <= 0.025, f'equal rates: power {out!r} above alpha / 2')
 
@@ -31,6 +36,12 @@ bad = [(('known', '21/20', '20', '0.5'), "K/M: '21/20'"), (('two', '1.5', '0.5',
        (('known', '1/20', '0', '0.5'), "N: '0'"), (('known', '1/20', '20', '0.5,x'), "'x'"),
        (('seeds', '0.5', '0.4'), 'P1 0.4'), (('two', '0.1', '0.5', '20', '--alpha', '0'), "--alpha: '0'"),
        (('seeds', '0.1', '0.5', '--power', '1'), "--power: '1'"), (('power', '1'), "'power'"),
-       (('two', '0.1', '0.5', '20', '--alfa', '0.1'), '--alfa'), ((), 'known|two|seeds')]
+       (('two', '0.1', '0.5', '20', '--alfa', '0.1'), 'unrecognized arguments: --alfa'),
+       (('two', '0.1', '0.5', '20', '--alph', '0.1'), 'unrecognized arguments: --alph'),  # no abbreviations
+       (('two', '0.1', '0.5', '20', '--alpha', '0.1', '--alpha', '0.2'), '--alpha is given twice'),
+       (('--alpha', '0.1', 'two', '0.1', '0.5', '20', '--alpha', '0.2'), '--alpha is given twice'),
+       (('two', '0.1', '0.5', '20', '--power', '0.9'), '--power is an option of seeds'),
+       (('--below', 'two', '0.1', '0.5', '20'), '--below is an option of known'),
+       ((), 'required: known|two|seeds')]
 check_rejected(script, bad)
 print('ceiling_power_test: ok')

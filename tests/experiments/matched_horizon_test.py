@@ -45,7 +45,12 @@ with tempfile.TemporaryDirectory() as t:
            ((arm, '1', '20', '--first-seed', '-1'), "--first-seed: '-1'"),
            ((arm, '0', '20'), "SEEDS: '0'"),
            ((arm, '1', '20', '--frist-seed', '1'), '--frist-seed'),
-           ((arm, '1'), 'CAP'),
+           ((arm, '1', '20', '--div', '2'), 'unrecognized arguments: --div'),  # no abbreviations
+           ((arm, '1', '20', '--divide', '2', '--divide', '4'), '--divide is given twice'),
+           ((arm, '1'), 'required: CAP'),
            ((os.path.join(t, 'arm', 'seed_1'), '1', '20'), 'seed 0')]  # a folder without runs
     check_rejected(script, bad)
+    # A data error is not a usage error: one line naming the problem, no usage banner.
+    rc, out, err = run(script, arm, '1', '2')
+    check(err.startswith('matched_horizon: m = 2.33 is outside (0, 2)') and 'usage' not in err, f'the data error said {err!r}')
 print('matched_horizon_test: ok')

@@ -58,20 +58,25 @@ rc=0; msg="$(pin d tool "$c2" from)" || rc=$?
 
 # need_runs, on seeds 3-5 of an arm: 3 and 4 complete, 5 diverged, 6 unfinished.
 for k in 3 4; do mkdir -p arm/seed_$k; : > arm/seed_$k/episodes.csv; done
-mkdir -p arm/seed_5 arm/seed_6; : > arm/seed_5/FAILED; : > arm/seed_6/checkpoint
+mkdir -p arm/seed_5 arm/seed_6; echo "diverged at episode 7" > arm/seed_5/FAILED; : > arm/seed_6/checkpoint
 need() { ( source "$lib"; failed=""; need_runs "$@"; printf '%s' "$failed" ) 2>&1; }
 msg="$(need who arm 3 2 hint)" || fail "complete seeds 3-4 were refused: $msg"
 [ -z "$msg" ] || fail "complete seeds said '$msg'"
 rc=0; msg="$(need who arm 3 3 'seeds 3-5')" || rc=$?
-[ "$rc" -eq 2 ] && [ "$msg" = "who: arm/seed_5 is not complete; expected seeds 3-5" ] || fail "a diverged run without --diverged: exit $rc, '$msg'"
+[ "$rc" -eq 2 ] && [ "$msg" = "who: arm/seed_5 is not complete (its FAILED file: diverged at episode 7); expected seeds 3-5" ] || fail "a diverged run without --diverged: exit $rc, '$msg'"
 msg="$(need --diverged who arm 3 3 hint)" || fail "--diverged refused a FAILED run: $msg"
 [ "$msg" = "arm/seed_5" ] || fail "--diverged listed '$msg', expected arm/seed_5"
-msg="$( ( source "$lib"; failed=""; need_runs --diverged w arm 5 1 h; need_runs --diverged w arm 5 1 h; printf '%s' "$failed" ) 2>&1)"
+# `failed` unset before the first call (set -u): the helper starts it.
+msg="$( ( set -u; source "$lib"; unset failed; need_runs --diverged w arm 5 1 h; need_runs --diverged w arm 5 1 h; printf '%s' "$failed" ) 2>&1)"
 [ "$msg" = "arm/seed_5" ] || fail "two calls listed '$msg', expected arm/seed_5 once"
 rc=0; msg="$(need --diverged who arm 3 4 'seeds 3-6')" || rc=$?
 [ "$rc" -eq 2 ] && [ "$msg" = "who: arm/seed_6 is neither complete nor diverged; expected seeds 3-6" ] || fail "an unfinished run: exit $rc, '$msg'"
 rc=0; msg="$(need who nosuch 0 1 h)" || rc=$?
-[ "$rc" -eq 2 ] && [[ "$msg" == *"nosuch/seed_0"* ]] || fail "a missing folder: exit $rc, '$msg'"
+[ "$rc" -eq 2 ] && [ "$msg" = "who: nosuch/seed_0 is not complete (not finished); expected h" ] || fail "a missing folder: exit $rc, '$msg'"
+for bad in "x 1" "0 0" "-1 2" "0 x"; do
+  rc=0; msg="$(need who arm $bad h)" || rc=$?
+  [ "$rc" -eq 2 ] && [[ "$msg" == "need_runs: FIRST '${bad% *}' and N '${bad#* }'"* ]] || fail "FIRST N '$bad': exit $rc, '$msg'"
+done
 
 # matched_value, with a stand-in tool that counts its calls and fails on the argument "bad".
 mkdir -p experiments m
