@@ -2,7 +2,9 @@
 """experiments/compare_runs.py: equal folders pass, a changed value or a missing run fails, wall
 columns are ignored, and --prefix accepts a shorter run equal to the start of a longer one only.
   compare_runs_test.py experiments/compare_runs.py"""
-import os, subprocess, sys, tempfile
+import os, sys, tempfile
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from cli_check import run  # noqa: E402
 
 script = sys.argv[1]
 header = 'episode,return,wall_seconds\n'
@@ -16,7 +18,7 @@ def folder(root, name, runs):
     return os.path.join(root, name)
 
 def code(*args):
-    return subprocess.run([sys.executable, script, *args], capture_output=True, text=True).returncode
+    return run(script, *args)[0]
 
 with tempfile.TemporaryDirectory() as t:
     long = [(10, 0.1), (20, 0.2), (30, 0.3)]
