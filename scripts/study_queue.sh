@@ -9,7 +9,8 @@
 #                                    meanwhile; skips a study whose runs are all complete;
 #                                    stops at the first study that fails (exit >= 2)
 #   scripts/study_queue.sh save      pack every runs/<study> that holds a pinned commit
-#   scripts/study_queue.sh status    complete runs per study, on disk and in its archive
+#   scripts/study_queue.sh status    complete runs per study, on disk and in its archive, and on
+#                                    disk per block of 10 seeds (seed_<k>, k // 10)
 # The queue, in order: the mechanism study, the Acrobot and Pendulum columns of the rule
 # laboratory (before the CartPole-v1 blocks: those two envs had no rule data at all, while
 # CartPole-v1 has its first 10 seeds), the simulated-loss scale test of the mechanism study's
@@ -33,6 +34,13 @@ declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_ru
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
 complete_runs() { [ -d "$1" ] || { echo 0; return; }; find "$1" -name episodes.csv | wc -l; }
+# by_block FOLDER: "seeds 0-9 N, 10-19 N, ..." over FOLDER's complete runs (a study's blocks).
+by_block() {
+  [ -d "$1" ] || return 0
+  find "$1" -path '*/seed_*/episodes.csv' | sed -n 's|.*/seed_\([0-9]*\)/episodes.csv$|\1|p' |
+    awk '{ n[int($1 / 10)]++ } END { for (b in n) print b, n[b] }' | sort -n |
+    awk '{ printf "%s%d-%d %d", (NR > 1 ? ", " : "seeds "), $1 * 10, $1 * 10 + 9, $2 } END { if (NR) print "" }'
+}
 
 [ $# -eq 1 ] || { echo "study_queue.sh: expected one command (restore, run, save or status), got $#" >&2; exit 2; }
 case "$1" in
@@ -78,6 +86,8 @@ case "$1" in
       a="$(archive "$s")" packed=0
       [ ! -f "$a" ] || packed=$(tar --force-local -tJf "$a" | grep -c '/episodes.csv$' || true)
       echo "$s: $(complete_runs "runs/$s") complete runs in runs/$s, $packed in $a"
+      b="$(by_block "runs/$s")"
+      [ -z "$b" ] || echo "  $b"
     done
     ;;
   *) echo "study_queue.sh: command '$1' is invalid; expected restore, run, save or status" >&2; exit 2 ;;
