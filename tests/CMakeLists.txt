@@ -85,6 +85,9 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME experiments.matched_horizon
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/matched_horizon_test.py
             ${PROJECT_SOURCE_DIR}/experiments/matched_horizon.py)
+  add_test(NAME experiments.run_costs
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/run_costs_test.py
+            ${PROJECT_SOURCE_DIR}/experiments/run_costs.py)
 endif()
 
 # The reliability table (hostile inputs, divergence, concurrent invocations, resume hygiene)
