@@ -19,8 +19,8 @@
 # fresh seeds 20-39 (80 runs, 101 min measured, beside a CI for 35 of them), the simulated-weight
 # test on the same seeds (60 runs, 74 min measured, beside a CI for 40 of them; put before the
 # CartPole-v1 blocks while block 2 was running, so that part 4b closed sooner), then the CartPole-v1 study (blocks 2-4 and the
-# extras, about 12 h), then the repaired adaptive on CartPole-v1 at 40 seeds (80 runs; it reads
-# that study's none and adaptive runs).
+# extras, about 12 h), then the repaired adaptive on CartPole-v1 (70 runs; it reads that study's
+# none and adaptive runs).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -30,7 +30,10 @@ queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_fig
 # all (its build, statistics and plots were made when it finished; docs/results/<study>/ keeps
 # them). The CartPole-v1 study is always invoked.
 declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200
-                     [study_figure2_confirm]=80 [study_figure2_simweight]=60 [study_sim_weight_v1]=80)
+                     [study_figure2_confirm]=80 [study_figure2_simweight]=60 [study_sim_weight_v1]=70)
+# A study whose statistics are written after its last run is skipped only once they exist too
+# (a kill between the two would otherwise leave them unwritten): a file its snapshot keeps.
+declare -A final=([study_sim_weight_v1]=statistics.md)
 declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30"
                  [study_figure2]="20" [study_figure2_confirm]="20" [study_figure2_simweight]="" [study_sim_weight_v1]="")
 
@@ -59,7 +62,8 @@ case "$1" in
     mkdir -p runs
     for s in "${queue[@]}"; do
       done_runs=$(complete_runs "runs/$s")
-      if [ -n "${expected[$s]:-}" ] && [ "$done_runs" -ge "${expected[$s]}" ]; then
+      if [ -n "${expected[$s]:-}" ] && [ "$done_runs" -ge "${expected[$s]}" ] &&
+         { [ -z "${final[$s]:-}" ] || [ -f "runs/$s/${final[$s]}" ]; }; then
         echo "study_queue.sh: $s is complete ($done_runs of ${expected[$s]} runs), skipped"
         continue
       fi
