@@ -61,18 +61,7 @@ def rates(text):
     return [rate(r) for r in text.split(",")]
 
 
-def known_count(text):
-    """An argparse type: K/M with 0 <= K <= M, M >= 1."""
-    k, _, m = text.partition("/")
-    try:
-        k, m = int(k), int(m)
-    except ValueError:
-        k = m = -1
-    if not (0 <= k <= m and m >= 1):
-        raise argparse.ArgumentTypeError(f"'{text}' is not K/M with 0 <= K <= M, M >= 1")
-    return k, m
-
-
+known_count = cli_types.int_pair("/", lambda k, m: 0 <= k <= m and m >= 1, "K/M with 0 <= K <= M, M >= 1")
 rate = cli_types.real(0, 1, closed=True)
 unit = cli_types.real(0, 1)
 

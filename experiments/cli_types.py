@@ -63,3 +63,18 @@ def real(lo, hi, closed=False):
                 f"'{text}' is not a finite number in {'[' if closed else '('}{lo:g}, {hi:g}{']' if closed else ')'}")
         return v
     return parse
+
+
+def int_pair(sep, ok, form):
+    """A type: two integers joined by sep (e.g. K/M, LO:HI) for which ok(a, b) holds; the error
+    names the value and the form expected."""
+    def parse(text):
+        a, joined, b = text.partition(sep)
+        try:
+            a, b = int(a), int(b)
+        except ValueError:
+            joined = ""
+        if not joined or not ok(a, b):
+            raise argparse.ArgumentTypeError(f"'{text}' is not {form}")
+        return a, b
+    return parse

@@ -9,7 +9,6 @@ median. These are wall times of the runs as they ran: compare only runs that sha
 machine and load (e.g. one block of a study). Bad input exits 2 naming the value, with nothing on
 stdout. Plain Python 3, standard library only.
 """
-import argparse
 import csv
 import math
 import os
@@ -20,15 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import cli_types  # noqa: E402
 
 
-def seed_range(text):
-    lo, sep, hi = text.partition(":")
-    try:
-        lo, hi = int(lo), int(hi)
-    except ValueError:
-        lo = hi = -1
-    if not sep or lo < 0 or hi <= lo:
-        raise argparse.ArgumentTypeError(f"'{text}' is not LO:HI with 0 <= LO < HI")
-    return lo, hi
+seed_range = cli_types.int_pair(":", lambda lo, hi: 0 <= lo < hi, "LO:HI with 0 <= LO < HI")
 
 
 def costs(path, base, seeds):
