@@ -38,13 +38,7 @@ done
 failed=""
 need() { need_runs --diverged study_cartpole_v1_stats.sh "$1" 0 "$2" "seeds 0-$(($2 - 1)) finished"; }
 # link DIR NAME FOLDER N: DIR/NAME/seed_<k> -> FOLDER/seed_<k>, k < N, for the complete runs.
-link() {
-  local k
-  mkdir -p "$1/$2"
-  for ((k = 0; k < $4; k++)); do
-    [ ! -f "$3/seed_$k/episodes.csv" ] || ln -sfn "$(realpath "$3/seed_$k")" "$1/$2/seed_$k"
-  done
-}
+link() { link_seeds "$1" "$2" "$3" 0 "$4"; }
 primary() { echo none fixed1 fixed5 adaptive "${rs[$1]}"; }
 
 for p in "${presets[@]}"; do

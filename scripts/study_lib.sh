@@ -157,6 +157,16 @@ need_runs() {
   done
 }
 
+# link_seeds DIR NAME FOLDER FIRST N: DIR/NAME/seed_<k> -> FOLDER/seed_<k> for the complete runs
+# of seeds FIRST .. FIRST+N-1 (a report on some seeds of an arm; need_runs checks them first).
+link_seeds() {
+  local k
+  mkdir -p "$1/$2"
+  for ((k = $4; k < $4 + $5; k++)); do
+    [ ! -f "$3/seed_$k/episodes.csv" ] || ln -sfn "$(realpath "$3/seed_$k")" "$1/$2/seed_$k"
+  done
+}
+
 # link_arms OUT BASE DIR...: links every arm folder of OUT/DIR that holds runs (seed_*) into
 # OUT/all, as <strategy> for DIR = BASE and <strategy>@<DIR> for the others, for one
 # strategy_differences.py report over all of them.

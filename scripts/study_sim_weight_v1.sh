@@ -6,7 +6,7 @@
 # from none (-26.9 ± 75.6 AUC). This test asks, on seeds those runs did not use, whether the
 # repaired adaptive beats none and whether its uncertainty stop beats a random stop given the
 # same update and the same mean horizon. Written down before any of its runs (docs/results.md,
-# "Repaired adaptive at 40 seeds"):
+# "Repaired adaptive on CartPole-v1"):
 #   CartPole-v1, 100 episodes, --preset defaults --sim-update weight, the CartPole-v1 study's
 #   flags and pinned binary (aff488a, AVX2 cap; copied from CV1, default runs/study_cartpole_v1);
 #   stage 1: the repaired adaptive on seeds 0-9, the mechanism study's seeds: they must equal its
@@ -78,10 +78,7 @@ for a in none adaptive "adaptive@sim_weight" "$rs@sim_weight"; do
     *) src="$cv1/defaults/$a" ;;
   esac
   need_runs --diverged study_sim_weight_v1.sh "$src" "$first" "$seeds" "all $seeds runs of seeds 10-39 finished before the statistics"
-  mkdir -p "$out/all/$a"
-  for ((k = first; k < first + seeds; k++)); do
-    [ ! -f "$src/seed_$k/episodes.csv" ] || ln -sfn "$(realpath "$src/seed_$k")" "$out/all/$a/seed_$k"
-  done
+  link_seeds "$out/all" "$a" "$src" "$first" "$seeds"
 done
 printf '%s' "$failed" > "$out/all/failed.txt"
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 \
