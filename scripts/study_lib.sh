@@ -213,3 +213,24 @@ study_run() {
   logged_run "$study_out" "$dir --seeds $n --strategies $strategies${*:+ $*}" \
     "$study_bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$study_out/$dir" "$@"
 }
+
+# The commit the CartPole-v1 study (scripts/study_cartpole_v1.sh) computes with from block 2 on
+# (its OUT/.bin/history.txt): its follow-ups compute with it too, so that their runs and the
+# study's are comparable run for run.
+cv1_pin=aff488a194d7983a3e0be36e8b16ddf436370359
+# cv1_study_setup OUT CV1 [FLAGS...]: the opening of a follow-up of the CartPole-v1 study, whose
+# runs (folder CV1) it is compared with: the study's pinned binary (cv1_pin, copied from
+# CV1/.bin when CV1 is pinned to it, else built) and its flags, then FLAGS (e.g. --preset
+# defaults --sim-update weight). Sets study_out, study_bin, episodes (100, or STUDY_EPISODES for a
+# smoke test) and common, like paper_study_setup; study_run then adds one logged invocation.
+cv1_study_setup() {
+  study_out="$1"
+  local cv1="$2"
+  shift 2
+  export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+  pin_binary "$study_out" paper_cartpole "$cv1_pin" "$cv1"
+  study_bin="$study_out/.bin/paper_cartpole"
+  episodes="${STUDY_EPISODES:-100}"
+  common=(--env CartPole-v1 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
+          --plot-script "$root/experiments/plot_paper_cartpole.gp" "$@")
+}

@@ -34,19 +34,9 @@ for a in none adaptive; do
   need_runs study_sim_weight_v1.sh "$cv1/defaults/$a" "$first" "$seeds" \
     "the CartPole-v1 study's complete runs of seeds 10-39 (scripts/study_queue.sh restore)"
 done
-export OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
-pin_binary "$out" paper_cartpole aff488a194d7983a3e0be36e8b16ddf436370359 "$cv1"
-bin="$out/.bin/paper_cartpole"
 # STUDY_EPISODES shortens every run, for a smoke test of this script only.
-episodes="${STUDY_EPISODES:-100}"
-common=(--env CartPole-v1 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
-        --plot-script "$root/experiments/plot_paper_cartpole.gp" --preset defaults --sim-update weight)
-run() {  # seeds, strategies, flags...
-  local n="$1" s="$2"
-  shift 2
-  logged_run "$out" "sim_weight --seeds $n --strategies $s${*:+ $*}" "$bin" "${common[@]}" --seeds "$n" --strategies "$s" \
-    --out "$out/sim_weight" "$@"
-}
+cv1_study_setup "$out" "$cv1" --preset defaults --sim-update weight
+run() { study_run sim_weight "$@"; }  # seeds, strategies, flags...
 run 10 adaptive
 if [ -z "${STUDY_EPISODES:-}" ] && [ -d "$mech/sim_weight/adaptive" ] && [ ! -f "$out/stage1_reproduced.txt" ]; then
   # The same seeds, flags and arithmetic as the mechanism study's weight arm (its diagnostics do

@@ -7,6 +7,8 @@
 # need_runs: complete runs pass; a missing or unfinished one stops with exit 2 naming it; with
 # --diverged a FAILED run passes and is listed once in `failed`.
 # matched_value: the tool runs once, its value and source kept; a failure leaves neither file.
+# cv1_study_setup + study_run: the CartPole-v1 study's pinned binary is copied from its folder,
+# and a run gets the study's flags, then the setup's, then the run's, and is logged by its label.
 set -euo pipefail
 lib="$1"
 work="$(mktemp -d)"
@@ -95,4 +97,21 @@ value() { ( source "$lib"; matched_value "$@"; echo "$matched" ) 2>&1; }
 rc=0; msg="$(value m/bad.txt bad)" || rc=$?
 [ "$rc" -eq 2 ] && [ "$msg" = "no learning step" ] || fail "a failing tool: exit $rc, '$msg'"
 [ ! -e m/bad.txt ] && [ ! -e m/bad.txt.tmp ] && [ ! -e m/bad_source.txt ] || fail "a failing tool left files: $(ls m)"
+
+# cv1_study_setup, with the pin set to c1 and a stand-in binary that records its arguments.
+mkdir -p cv1/.bin
+echo "$c1" > cv1/.bin/commit
+printf '#!/bin/sh\necho "$*" >> "$(dirname "$0")/../calls.txt"\n' > cv1/.bin/paper_cartpole
+chmod +x cv1/.bin/paper_cartpole
+msg="$( ( source "$lib"; root=/R; cv1_pin="$c1"; cv1_study_setup f cv1 --preset defaults --sim-update weight
+          study_run arm 10 adaptive,none --first-seed 10; echo "$episodes" ) 2>&1)" || fail "cv1_study_setup failed: $msg"
+[ "$msg" = 100 ] || fail "episodes '$msg', expected 100"
+cmp -s f/.bin/paper_cartpole cv1/.bin/paper_cartpole && [ "$(cat f/.bin/commit)" = "$c1" ] || fail "f's pin is not cv1's"
+want="--env CartPole-v1 --episodes 100 --jobs 2 --checkpoint-every 10 --log-level warn --plot-script /R/experiments/plot_paper_cartpole.gp --preset defaults --sim-update weight --seeds 10 --strategies adaptive,none --out f/arm --first-seed 10"
+[ "$(cat f/calls.txt)" = "$want" ] || fail "the run got '$(cat f/calls.txt)', expected '$want'"
+[[ "$(cat f/invocations.txt)" == "arm --seeds 10 --strategies adaptive,none --first-seed 10: "*", exit 0 (commit $c1, "* ]] ||
+  fail "the log line is '$(cat f/invocations.txt)'"
+[ "$( ( source "$lib"; root=/R; cv1_pin="$c1"; STUDY_EPISODES=2 cv1_study_setup g cv1; echo "${common[*]}" ) )" = \
+  "--env CartPole-v1 --episodes 2 --jobs 2 --checkpoint-every 10 --log-level warn --plot-script /R/experiments/plot_paper_cartpole.gp" ] ||
+  fail "STUDY_EPISODES did not shorten the runs"
 echo "study_lib_test: ok"

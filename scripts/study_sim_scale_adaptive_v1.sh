@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Issue 15 follow-up: does lowering the weight of the simulated gradients repair adaptive on
+# CartPole-v1, as it repaired fixed1? The sim-scale test (scripts/study_sim_scale_v1.sh, 30
+# seeds) found fixed1 --sim-update scale:x=0.25 above fixed1; for adaptive, whose loss the
+# CartPole-v1 study measured at 40 seeds (below none by 106 AUC), that is the top map's open
+# hypothesis. Written down before any of its runs (docs/results.md, "Adaptive with a lowered
+# simulated weight on CartPole-v1"):
+#   CartPole-v1, 100 episodes, --preset defaults --sim-update scale:x=0.25, adaptive, seeds 0-39
+#   in blocks of 10, the CartPole-v1 study's flags and pinned binary (cv1_study_setup);
+#   test: none and plain adaptive are the CartPole-v1 study's runs of the same seeds; AUC,
+#   two-sided Welch, pairs adaptive@scale25:adaptive and adaptive@scale25:none, Holm over the 2
+#   (<out>/all/statistics.md, copied to <out>/statistics.md); a diverged run is left out and
+#   listed in <out>/all/failed.txt.
+#   scripts/study_sim_scale_adaptive_v1.sh [out, default runs/study_sim_scale_adaptive_v1] [CV1]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+source scripts/study_lib.sh
+out="${1:-runs/study_sim_scale_adaptive_v1}"
+cv1="${2:-runs/study_cartpole_v1}"
+seeds=40
+for a in none adaptive; do
+  need_runs study_sim_scale_adaptive_v1.sh "$cv1/defaults/$a" 0 "$seeds" \
+    "the CartPole-v1 study's complete runs of seeds 0-39 (scripts/study_queue.sh restore)"
+done
+# STUDY_EPISODES shortens every run, for a smoke test of this script only.
+cv1_study_setup "$out" "$cv1" --preset defaults --sim-update scale:x=0.25
+for ((n = 10; n <= seeds; n += 10)); do study_run scale25 "$n" adaptive; done
+
+failed=""
+rm -rf "$out/all"
+for a in none adaptive adaptive@scale25; do
+  src="$cv1/defaults/$a"
+  [ "$a" != adaptive@scale25 ] || src="$out/scale25/adaptive"
+  need_runs --diverged study_sim_scale_adaptive_v1.sh "$src" 0 "$seeds" "all $seeds runs finished before the statistics"
+  link_seeds "$out/all" "$a" "$src" 0 "$seeds"
+done
+printf '%s' "$failed" > "$out/all/failed.txt"
+/usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 \
+  --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$out/all" \
+  --pairs "adaptive@scale25:adaptive,adaptive@scale25:none" > /dev/null
+# A copy outside all/ (which snapshots leave out) tells the queue on any machine that the test is
+# finished.
+cp "$out/all/statistics.md" "$out/statistics.md.tmp"
+mv "$out/statistics.md.tmp" "$out/statistics.md"
+echo "study_sim_scale_adaptive_v1.sh: statistics in $out/all/statistics.md (copy in $out/statistics.md)"
