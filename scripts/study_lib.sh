@@ -214,9 +214,9 @@ study_run() {
     "$study_bin" "${common[@]}" --seeds "$n" --strategies "$strategies" --out "$study_out/$dir" "$@"
 }
 
-# The commit the CartPole-v1 study (scripts/study_cartpole_v1.sh) computes with from block 2 on
-# (its OUT/.bin/history.txt): its follow-ups compute with it too, so that their runs and the
-# study's are comparable run for run.
+# The commit the CartPole-v1 study (scripts/study_cartpole_v1.sh) computes with from the rest of
+# block 2 on (its OUT/.bin/history.txt): its follow-ups compute with it too, so that their runs
+# and the study's are comparable run for run.
 cv1_pin=aff488a194d7983a3e0be36e8b16ddf436370359
 # cv1_study_setup OUT CV1 [FLAGS...]: the opening of a follow-up of the CartPole-v1 study, whose
 # runs (folder CV1) it is compared with: the study's pinned binary (cv1_pin, copied from

@@ -2,21 +2,31 @@
 # Issue 15 follow-up: which of the paper preset's switches lowers fixed5 and adaptive on
 # CartPole-v1? The CartPole-v1 study (scripts/study_cartpole_v1.sh, 40 seeds) found both arms
 # lower under --preset paper than under --preset defaults (AUC -61.5 and -44.4, Holm over 5),
-# and none not distinguishable between the presets. The preset changes three switches
-# (docs/paper-preset.md; its fourth, --sim-update, is full under both). This turns each on alone.
-# Written down before any of its runs (docs/results.md, "Which paper switch lowers fixed5 and
-# adaptive on CartPole-v1"):
-#   CartPole-v1, 100 episodes, --preset defaults and one switch at the paper's value, fixed5 and
-#   adaptive, seeds 0-39 in blocks of 10 (every arm at the same seeds when a session stops), the
-#   CartPole-v1 study's flags and pinned binary (cv1_study_setup). One folder per switch:
-#     tq_off/     --terminal-aware-q off
-#     term_none/  --rollout-termination none
-#     refit0/     --refit-dynamics-every 0
-#   test (<out>/all/vs_defaults/statistics.md, copied to <out>/statistics.md): each arm with one
-#   switch against the same arm of the CartPole-v1 study under --preset defaults, seeds 0-39:
-#   AUC, two-sided Welch, Holm over the 6 pairs;
-#   secondary (<out>/all/vs_paper/statistics.md): each against the same arm under --preset
-#   paper, Holm over its own 6 pairs (how much of the gap one switch leaves);
+# and none not distinguishable between the presets. The preset changes three flags
+# (docs/paper-preset.md; the fourth, --sim-update, is full under both), and they are nested:
+# --rollout-termination none also removes the terminal term of V-learning's Q (the Q tests
+# imagined states with the same function), so term_none = tq_off + rollouts that never end, and
+# the paper preset = term_none + refit0. Written down before any of its runs (docs/results.md,
+# "Which paper switch lowers fixed5 and adaptive on CartPole-v1"):
+#   CartPole-v1, 100 episodes, --preset defaults and one flag at the paper's value, the
+#   CartPole-v1 study's flags and pinned binary (cv1_study_setup). One folder per flag:
+#     tq_off/     --terminal-aware-q off         none, fixed5, adaptive
+#     term_none/  --rollout-termination none     fixed5, adaptive
+#     refit0/     --refit-dynamics-every 0       none, fixed5, adaptive
+#   seeds 0-39 in blocks of 10, every folder's block before the next block (a stop leaves every
+#   arm at the same seeds);
+#   stage 0, a check of the nesting: none with --rollout-termination none, seeds 0-1
+#   (check_term_none/), must equal none of tq_off/ (experiments/compare_runs.py; none makes no
+#   rollout, so only the Q could differ); the script stops on any difference;
+#   test (<out>/all/vs_defaults/statistics.md, copied to <out>/statistics.md): for fixed5 and
+#   adaptive, each flag against the same arm under --preset defaults (the study's runs of seeds
+#   0-39), and term_none against tq_off (rollout termination alone, the Q's term off in both):
+#   AUC, two-sided Welch, Holm over the 8 pairs;
+#   secondary, deciding nothing: each fixed5 and adaptive arm against the same arm under --preset
+#   paper (<out>/all/vs_paper/, Holm over its 6 pairs; copy <out>/statistics_vs_paper.md); none's
+#   two arms against none under --preset defaults (<out>/all/none/, Holm over 2; copy
+#   <out>/statistics_none.md); every arm's mean horizon over seeds 0-39
+#   (experiments/matched_horizon.py; <out>/horizons.md);
 #   a diverged run is left out and listed in <out>/all/failed.txt.
 #   scripts/study_preset_switches_v1.sh [out, default runs/study_preset_switches_v1] [CV1]
 set -euo pipefail
@@ -25,42 +35,83 @@ cd "$root"
 source scripts/study_lib.sh
 out="${1:-runs/study_preset_switches_v1}"
 cv1="${2:-runs/study_cartpole_v1}"
-seeds=40 arms=(fixed5 adaptive)
-for p in defaults paper; do
-  for a in "${arms[@]}"; do
-    need_runs study_preset_switches_v1.sh "$cv1/$p/$a" 0 "$seeds" \
-      "the CartPole-v1 study's complete runs of seeds 0-39 (scripts/study_queue.sh restore)"
-  done
+seeds=40
+for f in defaults/none defaults/fixed5 defaults/adaptive paper/fixed5 paper/adaptive; do
+  need_runs study_preset_switches_v1.sh "$cv1/$f" 0 "$seeds" \
+    "the CartPole-v1 study's complete runs of seeds 0-39 (scripts/study_queue.sh restore)"
 done
 declare -A flag=([tq_off]="--terminal-aware-q off" [term_none]="--rollout-termination none"
                  [refit0]="--refit-dynamics-every 0")
+declare -A arms=([tq_off]=none,fixed5,adaptive [term_none]=fixed5,adaptive [refit0]=none,fixed5,adaptive)
 switches=(tq_off term_none refit0)
 # STUDY_EPISODES shortens every run, for a smoke test of this script only.
 cv1_study_setup "$out" "$cv1" --preset defaults
+
+# shellcheck disable=SC2086  # a flag is two words
+if [ ! -f "$out/nesting_checked.txt" ]; then
+  study_run check_term_none 2 none ${flag[term_none]}
+  study_run tq_off 2 none ${flag[tq_off]}
+  /usr/bin/python3 experiments/compare_runs.py "$out/check_term_none" "$out/tq_off" > "$out/nesting_check.txt" 2>&1 || {
+    cat "$out/nesting_check.txt" >&2
+    echo "study_preset_switches_v1.sh: none with --rollout-termination none differs from none with --terminal-aware-q off on seeds 0-1; expected the same runs (the nesting this design reads its pairs by)" >&2
+    exit 2; }
+  mv "$out/nesting_check.txt" "$out/nesting_checked.txt"
+fi
 for ((n = 10; n <= seeds; n += 10)); do
-  # shellcheck disable=SC2086  # a switch's flag is two words
-  for s in "${switches[@]}"; do study_run "$s" "$n" "$(IFS=,; echo "${arms[*]}")" ${flag[$s]}; done
+  # shellcheck disable=SC2086
+  for s in "${switches[@]}"; do study_run "$s" "$n" "${arms[$s]}" ${flag[$s]}; done
 done
 
 failed=""
 rm -rf "$out/all"
-for p in defaults paper; do
-  dir="$out/all/vs_$p" pairs=""
-  for a in "${arms[@]}"; do
-    need_runs --diverged study_preset_switches_v1.sh "$cv1/$p/$a" 0 "$seeds" "all $seeds runs finished before the statistics"
-    link_seeds "$dir" "$a" "$cv1/$p/$a" 0 "$seeds"
-    for s in "${switches[@]}"; do
-      need_runs --diverged study_preset_switches_v1.sh "$out/$s/$a" 0 "$seeds" "all $seeds runs finished before the statistics"
-      link_seeds "$dir" "$a@$s" "$out/$s/$a" 0 "$seeds"
-      pairs+="$a@$s:$a,"
-    done
+# report DIR PAIRS ARM=FOLDER...: links seeds 0-39 of each FOLDER as ARM into all/DIR and writes
+# its strategy_differences.py report there.
+report() {
+  local dir="$out/all/$1" pairs="$2" spec
+  shift 2
+  for spec in "$@"; do
+    need_runs --diverged study_preset_switches_v1.sh "${spec#*=}" 0 "$seeds" "all $seeds runs finished before the statistics"
+    link_seeds "$dir" "${spec%%=*}" "${spec#*=}" 0 "$seeds"
   done
   /usr/bin/python3 experiments/strategy_differences.py "$dir" --report --threshold 475 \
-    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$dir" --pairs "${pairs%,}" > /dev/null
+    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$dir" --pairs "$pairs" > /dev/null
+}
+specs=() pairs=""
+for a in fixed5 adaptive; do
+  specs+=("$a=$cv1/defaults/$a")
+  for s in "${switches[@]}"; do specs+=("$a@$s=$out/$s/$a"); pairs+="$a@$s:$a,"; done
+  pairs+="$a@term_none:$a@tq_off,"
 done
+report vs_defaults "${pairs%,}" "${specs[@]}"
+specs=() pairs=""
+for a in fixed5 adaptive; do
+  specs+=("$a@paper=$cv1/paper/$a")
+  for s in "${switches[@]}"; do specs+=("$a@$s=$out/$s/$a"); pairs+="$a@$s:$a@paper,"; done
+done
+report vs_paper "${pairs%,}" "${specs[@]}"
+report none "none@tq_off:none,none@refit0:none" "none=$cv1/defaults/none" "none@tq_off=$out/tq_off/none" \
+  "none@refit0=$out/refit0/none"
 printf '%s' "$failed" > "$out/all/failed.txt"
-# A copy outside all/ (which snapshots leave out) tells the queue on any machine that the test is
-# finished.
-cp "$out/all/vs_defaults/statistics.md" "$out/statistics.md.tmp"
-mv "$out/statistics.md.tmp" "$out/statistics.md"
-echo "study_preset_switches_v1.sh: statistics in $out/all/vs_defaults/statistics.md (copy in $out/statistics.md) and $out/all/vs_paper/statistics.md"
+
+# Descriptive: each arm's mean horizon (simulated transitions kept per start state).
+{
+  echo "# Mean horizon over seeds 0-39 (experiments/matched_horizon.py <arm> 40 20; diverged runs left out)"
+  echo
+  echo "| arm | defaults | tq_off | term_none | refit0 | paper |"
+  echo "|---|---|---|---|---|---|"
+  for a in fixed5 adaptive; do
+    row="| $a |"
+    for f in "$cv1/defaults/$a" "$out/tq_off/$a" "$out/term_none/$a" "$out/refit0/$a" "$cv1/paper/$a"; do
+      row+=" $(/usr/bin/python3 experiments/matched_horizon.py "$f" "$seeds" 20 2> /dev/null) |"
+    done
+    echo "$row"
+  done
+} > "$out/horizons.md.tmp"
+mv "$out/horizons.md.tmp" "$out/horizons.md"
+# Copies outside all/ (which snapshots leave out); the first tells the queue on any machine that
+# the test is finished, so it is written last.
+for r in vs_paper:statistics_vs_paper none:statistics_none vs_defaults:statistics; do
+  cp "$out/all/${r%%:*}/statistics.md" "$out/${r#*:}.md.tmp"
+  mv "$out/${r#*:}.md.tmp" "$out/${r#*:}.md"
+done
+echo "study_preset_switches_v1.sh: statistics in $out/statistics.md (the test), $out/statistics_vs_paper.md, $out/statistics_none.md and $out/horizons.md"

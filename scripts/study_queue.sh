@@ -21,7 +21,7 @@
 # CartPole-v1 blocks while block 2 was running, so that part 4b closed sooner), then the CartPole-v1 study (blocks 2-4 and the
 # extras, about 12 h), then its three follow-ups, which read its runs: the repaired adaptive
 # (70 runs), adaptive with a lowered simulated weight (40 runs, the cheaper question first) and
-# the paper preset's switches one at a time (240 runs, about 3 h).
+# the paper preset's flags one at a time (322 runs, about 3.5 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -32,7 +32,7 @@ queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_fig
 # them). The CartPole-v1 study is always invoked.
 declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200
                      [study_figure2_confirm]=80 [study_figure2_simweight]=60 [study_sim_weight_v1]=70
-                     [study_sim_scale_adaptive_v1]=40 [study_preset_switches_v1]=240)
+                     [study_sim_scale_adaptive_v1]=40 [study_preset_switches_v1]=322)
 # A study whose statistics are written after its last run is skipped only once they exist too
 # (a kill between the two would otherwise leave them unwritten): a file its snapshot keeps.
 declare -A final=([study_sim_weight_v1]=statistics.md [study_sim_scale_adaptive_v1]=statistics.md

@@ -9,8 +9,11 @@
 #   in blocks of 10, the CartPole-v1 study's flags and pinned binary (cv1_study_setup);
 #   test: none and plain adaptive are the CartPole-v1 study's runs of the same seeds; AUC,
 #   two-sided Welch, pairs adaptive@scale25:adaptive and adaptive@scale25:none, Holm over the 2
-#   (<out>/all/statistics.md, copied to <out>/statistics.md); a diverged run is left out and
-#   listed in <out>/all/failed.txt.
+#   (<out>/all/seeds_0_39/statistics.md, copied to <out>/statistics.md); secondary, deciding nothing: the
+#   same pairs on seeds 10-39 alone (<out>/all/seeds_10_39/, copy <out>/statistics_10_39.md), because
+#   plain adaptive's seeds 0-9 are the mechanism study's runs (the same runs: same seeds, flags
+#   and floats), whose contrast with `--sim-update weight` suggested this line of tests;
+#   a diverged run is left out and listed in <out>/all/failed.txt.
 #   scripts/study_sim_scale_adaptive_v1.sh [out, default runs/study_sim_scale_adaptive_v1] [CV1]
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -29,18 +32,27 @@ for ((n = 10; n <= seeds; n += 10)); do study_run scale25 "$n" adaptive; done
 
 failed=""
 rm -rf "$out/all"
-for a in none adaptive adaptive@scale25; do
-  src="$cv1/defaults/$a"
-  [ "$a" != adaptive@scale25 ] || src="$out/scale25/adaptive"
-  need_runs --diverged study_sim_scale_adaptive_v1.sh "$src" 0 "$seeds" "all $seeds runs finished before the statistics"
-  link_seeds "$out/all" "$a" "$src" 0 "$seeds"
-done
+# report DIR FIRST N: links seeds FIRST .. FIRST+N-1 of the three arms into DIR and writes the
+# test's report there.
+report() {
+  local a src
+  for a in none adaptive adaptive@scale25; do
+    src="$cv1/defaults/$a"
+    [ "$a" != adaptive@scale25 ] || src="$out/scale25/adaptive"
+    need_runs --diverged study_sim_scale_adaptive_v1.sh "$src" "$2" "$3" "all $seeds runs finished before the statistics"
+    link_seeds "$1" "$a" "$src" "$2" "$3"
+  done
+  /usr/bin/python3 experiments/strategy_differences.py "$1" --report --threshold 475 \
+    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$1" \
+    --pairs "adaptive@scale25:adaptive,adaptive@scale25:none" > /dev/null
+}
+report "$out/all/seeds_0_39" 0 "$seeds"
 printf '%s' "$failed" > "$out/all/failed.txt"
-/usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 \
-  --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$out/all" \
-  --pairs "adaptive@scale25:adaptive,adaptive@scale25:none" > /dev/null
-# A copy outside all/ (which snapshots leave out) tells the queue on any machine that the test is
-# finished.
-cp "$out/all/statistics.md" "$out/statistics.md.tmp"
-mv "$out/statistics.md.tmp" "$out/statistics.md"
-echo "study_sim_scale_adaptive_v1.sh: statistics in $out/all/statistics.md (copy in $out/statistics.md)"
+report "$out/all/seeds_10_39" 10 30
+# Copies outside all/ (which snapshots leave out); the last tells the queue on any
+# machine that the test is finished.
+for r in seeds_10_39:statistics_10_39 seeds_0_39:statistics; do
+  cp "$out/all/${r%%:*}/statistics.md" "$out/${r#*:}.md.tmp"
+  mv "$out/${r#*:}.md.tmp" "$out/${r#*:}.md"
+done
+echo "study_sim_scale_adaptive_v1.sh: statistics in $out/statistics.md (the test) and $out/statistics_10_39.md (seeds 10-39)"
