@@ -234,3 +234,20 @@ cv1_study_setup() {
   common=(--env CartPole-v1 --episodes "$episodes" --jobs 2 --checkpoint-every 10 --log-level warn
           --plot-script "$root/experiments/plot_paper_cartpole.gp" "$@")
 }
+
+# keep_copies OUT DEST=SRC...: copies each OUT/SRC to OUT/DEST, in the order given, each through a
+# temporary and a rename. A study's reports are written into link folders (OUT/all) that
+# snapshots leave out; the copies are kept, and the last one is the file the queue
+# (scripts/study_queue.sh) takes as the sign that the study is finished, so it is written last. A
+# missing OUT/SRC stops the script (exit 2) before its copy and the ones after it.
+keep_copies() {
+  local out="$1" spec
+  shift
+  for spec in "$@"; do
+    [ -f "$out/${spec#*=}" ] || {
+      echo "keep_copies: $out/${spec#*=} does not exist; expected a report the study wrote" >&2
+      exit 2; }
+    cp "$out/${spec#*=}" "$out/${spec%%=*}.tmp"
+    mv "$out/${spec%%=*}.tmp" "$out/${spec%%=*}"
+  done
+}

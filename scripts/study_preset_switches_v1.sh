@@ -108,10 +108,7 @@ printf '%s' "$failed" > "$out/all/failed.txt"
   done
 } > "$out/horizons.md.tmp"
 mv "$out/horizons.md.tmp" "$out/horizons.md"
-# Copies outside all/ (which snapshots leave out); the first tells the queue on any machine that
-# the test is finished, so it is written last.
-for r in vs_paper:statistics_vs_paper none:statistics_none vs_defaults:statistics; do
-  cp "$out/all/${r%%:*}/statistics.md" "$out/${r#*:}.md.tmp"
-  mv "$out/${r#*:}.md.tmp" "$out/${r#*:}.md"
-done
+# Copies outside all/; the last tells the queue on any machine that the test is finished.
+keep_copies "$out" statistics_vs_paper.md=all/vs_paper/statistics.md statistics_none.md=all/none/statistics.md \
+  statistics.md=all/vs_defaults/statistics.md
 echo "study_preset_switches_v1.sh: statistics in $out/statistics.md (the test), $out/statistics_vs_paper.md, $out/statistics_none.md and $out/horizons.md"

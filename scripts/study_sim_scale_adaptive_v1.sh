@@ -49,10 +49,6 @@ report() {
 report "$out/all/seeds_0_39" 0 "$seeds"
 printf '%s' "$failed" > "$out/all/failed.txt"
 report "$out/all/seeds_10_39" 10 30
-# Copies outside all/ (which snapshots leave out); the last tells the queue on any
-# machine that the test is finished.
-for r in seeds_10_39:statistics_10_39 seeds_0_39:statistics; do
-  cp "$out/all/${r%%:*}/statistics.md" "$out/${r#*:}.md.tmp"
-  mv "$out/${r#*:}.md.tmp" "$out/${r#*:}.md"
-done
+# Copies outside all/; the last tells the queue on any machine that the test is finished.
+keep_copies "$out" statistics_10_39.md=all/seeds_10_39/statistics.md statistics.md=all/seeds_0_39/statistics.md
 echo "study_sim_scale_adaptive_v1.sh: statistics in $out/statistics.md (the test) and $out/statistics_10_39.md (seeds 10-39)"

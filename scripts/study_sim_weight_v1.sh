@@ -74,8 +74,6 @@ printf '%s' "$failed" > "$out/all/failed.txt"
 /usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 \
   --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$out/all" \
   --pairs "adaptive@sim_weight:none,adaptive@sim_weight:$rs@sim_weight,adaptive@sim_weight:adaptive,$rs@sim_weight:none" > /dev/null
-# A copy outside all/ (which snapshots leave out) tells the queue on any machine that the test is
-# finished.
-cp "$out/all/statistics.md" "$out/statistics.md.tmp"
-mv "$out/statistics.md.tmp" "$out/statistics.md"
+# A copy outside all/ tells the queue on any machine that the test is finished.
+keep_copies "$out" statistics.md=all/statistics.md
 echo "study_sim_weight_v1.sh: statistics in $out/all/statistics.md (copy in $out/statistics.md)"

@@ -9,6 +9,8 @@
 # matched_value: the tool runs once, its value and source kept; a failure leaves neither file.
 # cv1_study_setup + study_run: the CartPole-v1 study's pinned binary is copied from its folder,
 # and a run gets the study's flags, then the setup's, then the run's, and is logged by its label.
+# keep_copies: each copy made, in the order given, no temporary left; a missing source stops
+# before the copies after it.
 set -euo pipefail
 lib="$1"
 work="$(mktemp -d)"
@@ -114,4 +116,12 @@ want="--env CartPole-v1 --episodes 100 --jobs 2 --checkpoint-every 10 --log-leve
 [ "$( ( source "$lib"; root=/R; cv1_pin="$c1"; STUDY_EPISODES=2 cv1_study_setup g cv1; echo "${common[*]}" ) )" = \
   "--env CartPole-v1 --episodes 2 --jobs 2 --checkpoint-every 10 --log-level warn --plot-script /R/experiments/plot_paper_cartpole.gp" ] ||
   fail "STUDY_EPISODES did not shorten the runs"
+
+mkdir -p k/all/x
+echo one > k/all/x/s.md; echo two > k/all/t.md
+( source "$lib"; keep_copies k a.md=all/x/s.md b.md=all/t.md ) || fail "keep_copies failed"
+[ "$(cat k/a.md)" = one ] && [ "$(cat k/b.md)" = two ] && [ -z "$(ls k | grep tmp || true)" ] || fail "keep_copies wrote $(ls k)"
+rc=0; msg="$( ( source "$lib"; keep_copies k c.md=all/missing.md d.md=all/t.md ) 2>&1)" || rc=$?
+[ "$rc" -eq 2 ] && [ "$msg" = "keep_copies: k/all/missing.md does not exist; expected a report the study wrote" ] &&
+  [ ! -e k/c.md ] && [ ! -e k/d.md ] || fail "a missing source: exit $rc, '$msg', files $(ls k)"
 echo "study_lib_test: ok"
