@@ -1,6 +1,7 @@
 # Shared pieces of the study scripts (sourced from the repository root, not run): a pinned
 # binary, a logged invocation, a matched mean (random-stop's horizon), a check that runs are
-# complete, and the opening of the paper_cartpole studies.
+# complete, the opening of the paper_cartpole studies and of the CartPole-v1 study's follow-ups,
+# and the copies of a finished study's reports.
 
 # Every study computes with the kernels' AVX2 builds, on any CPU that has AVX2 (the binary keeps
 # libtorch's own kernels at AVX2 too: models/kernels/isa.h), and with OpenBLAS's Haswell kernels

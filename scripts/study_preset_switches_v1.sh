@@ -3,7 +3,7 @@
 # CartPole-v1? The CartPole-v1 study (scripts/study_cartpole_v1.sh, 40 seeds) found both arms
 # lower under --preset paper than under --preset defaults (AUC -61.5 and -44.4, Holm over 5),
 # and none not distinguishable between the presets. The preset changes three flags
-# (docs/paper-preset.md; the fourth, --sim-update, is full under both), and they are nested:
+# (docs/paper-preset.md; the fourth, --sim-update, is full under both), and two are nested:
 # --rollout-termination none also removes the terminal term of V-learning's Q (the Q tests
 # imagined states with the same function), so term_none = tq_off + rollouts that never end, and
 # the paper preset = term_none + refit0. Written down before any of its runs (docs/results.md,
@@ -17,7 +17,9 @@
 #   arm at the same seeds);
 #   stage 0, a check of the nesting: none with --rollout-termination none, seeds 0-1
 #   (check_term_none/), must equal none of tq_off/ (experiments/compare_runs.py; none makes no
-#   rollout, so only the Q could differ); the script stops on any difference;
+#   rollout, so only the Q could differ); the script stops on any difference; whether those runs
+#   differ from the defaults' none (the check is vacuous if not) is recorded beside it
+#   (<out>/nesting_checked.txt);
 #   test (<out>/all/vs_defaults/statistics.md, copied to <out>/statistics.md): for fixed5 and
 #   adaptive, each flag against the same arm under --preset defaults (the study's runs of seeds
 #   0-39), and term_none against tq_off (rollout termination alone, the Q's term off in both):
@@ -25,7 +27,7 @@
 #   secondary, deciding nothing: each fixed5 and adaptive arm against the same arm under --preset
 #   paper (<out>/all/vs_paper/, Holm over its 6 pairs; copy <out>/statistics_vs_paper.md); none's
 #   two arms against none under --preset defaults (<out>/all/none/, Holm over 2; copy
-#   <out>/statistics_none.md); every arm's mean horizon over seeds 0-39
+#   <out>/statistics_none.md); each fixed5 and adaptive arm's mean horizon over seeds 0-39
 #   (experiments/matched_horizon.py; <out>/horizons.md);
 #   a diverged run is left out and listed in <out>/all/failed.txt.
 #   scripts/study_preset_switches_v1.sh [out, default runs/study_preset_switches_v1] [CV1]
@@ -55,6 +57,12 @@ if [ ! -f "$out/nesting_checked.txt" ]; then
     cat "$out/nesting_check.txt" >&2
     echo "study_preset_switches_v1.sh: none with --rollout-termination none differs from none with --terminal-aware-q off on seeds 0-1; expected the same runs (the nesting this design reads its pairs by)" >&2
     exit 2; }
+  # The check says something only if the Q's terminal term changes these runs at all: recorded
+  # beside it (both seeds equal to the defaults' none would make it vacuous; not a stop).
+  rc=0
+  /usr/bin/python3 experiments/compare_runs.py "$out/check_term_none" "$cv1/defaults" >> "$out/nesting_check.txt" 2>&1 || rc=$?
+  [ "$rc" -le 1 ] || { cat "$out/nesting_check.txt" >&2; exit 2; }
+  [ "$rc" -eq 1 ] || echo "study_preset_switches_v1.sh: none with --rollout-termination none equals the defaults' none on seeds 0-1: the nesting check above is vacuous" >> "$out/nesting_check.txt"
   mv "$out/nesting_check.txt" "$out/nesting_checked.txt"
 fi
 for ((n = 10; n <= seeds; n += 10)); do
@@ -94,6 +102,7 @@ report none "none@tq_off:none,none@refit0:none" "none=$cv1/defaults/none" "none@
 printf '%s' "$failed" > "$out/all/failed.txt"
 
 # Descriptive: each arm's mean horizon (simulated transitions kept per start state).
+: > "$out/horizons_log.txt"
 {
   echo "# Mean horizon over seeds 0-39 (experiments/matched_horizon.py <arm> 40 20; diverged runs left out)"
   echo
@@ -102,7 +111,9 @@ printf '%s' "$failed" > "$out/all/failed.txt"
   for a in fixed5 adaptive; do
     row="| $a |"
     for f in "$cv1/defaults/$a" "$out/tq_off/$a" "$out/term_none/$a" "$out/refit0/$a" "$cv1/paper/$a"; do
-      row+=" $(/usr/bin/python3 experiments/matched_horizon.py "$f" "$seeds" 20 2> /dev/null) |"
+      # A table that describes must not stop the study: a failure is written as n/a, its reason
+      # kept in horizons_log.txt (with the seeds each value came from).
+      row+=" $(/usr/bin/python3 experiments/matched_horizon.py "$f" "$seeds" 20 2>> "$out/horizons_log.txt" || echo n/a) |"
     done
     echo "$row"
   done

@@ -21,7 +21,7 @@
 # CartPole-v1 blocks while block 2 was running, so that part 4b closed sooner), then the CartPole-v1 study (blocks 2-4 and the
 # extras, about 12 h), then its three follow-ups, which read its runs: the repaired adaptive
 # (70 runs), adaptive with a lowered simulated weight (40 runs, the cheaper question first) and
-# the paper preset's flags one at a time (322 runs, about 3.5 h).
+# the paper preset's flags one at a time (322 runs, about 3.1 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"

@@ -8,7 +8,8 @@
 # --diverged a FAILED run passes and is listed once in `failed`.
 # matched_value: the tool runs once, its value and source kept; a failure leaves neither file.
 # cv1_study_setup + study_run: the CartPole-v1 study's pinned binary is copied from its folder,
-# and a run gets the study's flags, then the setup's, then the run's, and is logged by its label.
+# and a run gets the study's flags, then the setup's, then the run's, one thread, and is logged by
+# its label.
 # keep_copies: each copy made, in the order given, no temporary left; a missing source stops
 # before the copies after it.
 set -euo pipefail
@@ -103,7 +104,7 @@ rc=0; msg="$(value m/bad.txt bad)" || rc=$?
 # cv1_study_setup, with the pin set to c1 and a stand-in binary that records its arguments.
 mkdir -p cv1/.bin
 echo "$c1" > cv1/.bin/commit
-printf '#!/bin/sh\necho "$*" >> "$(dirname "$0")/../calls.txt"\n' > cv1/.bin/paper_cartpole
+printf '#!/bin/sh\necho "$*" >> "$(dirname "$0")/../calls.txt"\necho "$OPENBLAS_NUM_THREADS $OMP_NUM_THREADS" > "$(dirname "$0")/../threads.txt"\n' > cv1/.bin/paper_cartpole
 chmod +x cv1/.bin/paper_cartpole
 msg="$( ( source "$lib"; root=/R; cv1_pin="$c1"; cv1_study_setup f cv1 --preset defaults --sim-update weight
           study_run arm 10 adaptive,none --first-seed 10; echo "$episodes" ) 2>&1)" || fail "cv1_study_setup failed: $msg"
@@ -111,6 +112,7 @@ msg="$( ( source "$lib"; root=/R; cv1_pin="$c1"; cv1_study_setup f cv1 --preset 
 cmp -s f/.bin/paper_cartpole cv1/.bin/paper_cartpole && [ "$(cat f/.bin/commit)" = "$c1" ] || fail "f's pin is not cv1's"
 want="--env CartPole-v1 --episodes 100 --jobs 2 --checkpoint-every 10 --log-level warn --plot-script /R/experiments/plot_paper_cartpole.gp --preset defaults --sim-update weight --seeds 10 --strategies adaptive,none --out f/arm --first-seed 10"
 [ "$(cat f/calls.txt)" = "$want" ] || fail "the run got '$(cat f/calls.txt)', expected '$want'"
+[ "$(cat f/threads.txt)" = "1 1" ] || fail "the run's OPENBLAS_NUM_THREADS and OMP_NUM_THREADS are '$(cat f/threads.txt)', expected 1 1"
 [[ "$(cat f/invocations.txt)" == "arm --seeds 10 --strategies adaptive,none --first-seed 10: "*", exit 0 (commit $c1, "* ]] ||
   fail "the log line is '$(cat f/invocations.txt)'"
 [ "$( ( source "$lib"; root=/R; cv1_pin="$c1"; STUDY_EPISODES=2 cv1_study_setup g cv1; echo "${common[*]}" ) )" = \
@@ -121,7 +123,7 @@ mkdir -p k/all/x
 echo one > k/all/x/s.md; echo two > k/all/t.md
 ( source "$lib"; keep_copies k a.md=all/x/s.md b.md=all/t.md ) || fail "keep_copies failed"
 [ "$(cat k/a.md)" = one ] && [ "$(cat k/b.md)" = two ] && [ -z "$(ls k | grep tmp || true)" ] || fail "keep_copies wrote $(ls k)"
-rc=0; msg="$( ( source "$lib"; keep_copies k c.md=all/missing.md d.md=all/t.md ) 2>&1)" || rc=$?
+rc=0; msg="$( ( source "$lib"; keep_copies k e.md=all/t.md c.md=all/missing.md d.md=all/t.md ) 2>&1)" || rc=$?
 [ "$rc" -eq 2 ] && [ "$msg" = "keep_copies: k/all/missing.md does not exist; expected a report the study wrote" ] &&
-  [ ! -e k/c.md ] && [ ! -e k/d.md ] || fail "a missing source: exit $rc, '$msg', files $(ls k)"
+  [ -e k/e.md ] && [ ! -e k/c.md ] && [ ! -e k/d.md ] || fail "a missing source: exit $rc, '$msg', files $(ls k)"
 echo "study_lib_test: ok"
