@@ -21,25 +21,27 @@
 # CartPole-v1 blocks while block 2 was running, so that part 4b closed sooner), then the CartPole-v1 study (blocks 2-4 and the
 # extras, about 12 h), then its three follow-ups, which read its runs: the repaired adaptive
 # (70 runs), adaptive with a lowered simulated weight (40 runs, the cheaper question first) and
-# the paper preset's flags one at a time (322 runs, about 3.1 h).
+# the paper preset's flags one at a time (322 runs, about 3.1 h); last, the batch-or-total-weight
+# pair of Figure 2's dips on fresh CartPole-v0 seeds (100 runs, about 2 h).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 queue=(study_mechanism_v1 study_rules study_sim_scale_v1 study_figure2 study_figure2_confirm study_figure2_simweight study_cartpole_v1
-       study_sim_weight_v1 study_sim_scale_adaptive_v1 study_preset_switches_v1)
+       study_sim_weight_v1 study_sim_scale_adaptive_v1 study_preset_switches_v1 study_figure2_batch_weight)
 # Complete runs of a finished study at those arguments: the queue skips a study that has them
 # all (its build, statistics and plots were made when it finished; docs/results/<study>/ keeps
 # them). The CartPole-v1 study is always invoked.
 declare -A expected=([study_mechanism_v1]=90 [study_rules]=240 [study_sim_scale_v1]=120 [study_figure2]=200
                      [study_figure2_confirm]=80 [study_figure2_simweight]=60 [study_sim_weight_v1]=70
-                     [study_sim_scale_adaptive_v1]=40 [study_preset_switches_v1]=322)
+                     [study_sim_scale_adaptive_v1]=40 [study_preset_switches_v1]=322
+                     [study_figure2_batch_weight]=100)
 # A study whose statistics are written after its last run is skipped only once they exist too
 # (a kill between the two would otherwise leave them unwritten): a file its snapshot keeps.
 declare -A final=([study_sim_weight_v1]=statistics.md [study_sim_scale_adaptive_v1]=statistics.md
-                  [study_preset_switches_v1]=statistics.md)
+                  [study_preset_switches_v1]=statistics.md [study_figure2_batch_weight]=statistics.md)
 declare -A args=([study_mechanism_v1]="10" [study_cartpole_v1]="40 20" [study_rules]="" [study_sim_scale_v1]="30"
                  [study_figure2]="20" [study_figure2_confirm]="20" [study_figure2_simweight]="" [study_sim_weight_v1]=""
-                 [study_sim_scale_adaptive_v1]="" [study_preset_switches_v1]="")
+                 [study_sim_scale_adaptive_v1]="" [study_preset_switches_v1]="" [study_figure2_batch_weight]="")
 
 archive() { echo "docs/results/$1/partial.tar.xz"; }
 complete_runs() { [ -d "$1" ] || { echo 0; return; }; find "$1" -name episodes.csv | wc -l; }
