@@ -72,33 +72,27 @@ done
 
 failed=""
 rm -rf "$out/all"
-# report DIR PAIRS ARM=FOLDER...: links seeds 0-39 of each FOLDER as ARM into all/DIR and writes
-# its strategy_differences.py report there.
+# report DIR PAIRS ARM FOLDER...: seeds 0-39 of each FOLDER as ARM, PAIRS' report into all/DIR.
 report() {
-  local dir="$out/all/$1" pairs="$2" spec
+  local dir="$out/all/$1" pairs="$2"
   shift 2
-  for spec in "$@"; do
-    need_runs --diverged study_preset_switches_v1.sh "${spec#*=}" 0 "$seeds" "all $seeds runs finished before the statistics"
-    link_seeds "$dir" "${spec%%=*}" "${spec#*=}" 0 "$seeds"
-  done
-  /usr/bin/python3 experiments/strategy_differences.py "$dir" --report --threshold 475 \
-    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$dir" --pairs "$pairs" > /dev/null
+  link_report study_preset_switches_v1.sh "$dir" 0 "$seeds" "$pairs" "$@"
 }
 specs=() pairs=""
 for a in fixed5 adaptive; do
-  specs+=("$a=$cv1/defaults/$a")
-  for s in "${switches[@]}"; do specs+=("$a@$s=$out/$s/$a"); pairs+="$a@$s:$a,"; done
+  specs+=("$a" "$cv1/defaults/$a")
+  for s in "${switches[@]}"; do specs+=("$a@$s" "$out/$s/$a"); pairs+="$a@$s:$a,"; done
   pairs+="$a@term_none:$a@tq_off,"
 done
 report vs_defaults "${pairs%,}" "${specs[@]}"
 specs=() pairs=""
 for a in fixed5 adaptive; do
-  specs+=("$a@paper=$cv1/paper/$a")
-  for s in "${switches[@]}"; do specs+=("$a@$s=$out/$s/$a"); pairs+="$a@$s:$a@paper,"; done
+  specs+=("$a@paper" "$cv1/paper/$a")
+  for s in "${switches[@]}"; do specs+=("$a@$s" "$out/$s/$a"); pairs+="$a@$s:$a@paper,"; done
 done
 report vs_paper "${pairs%,}" "${specs[@]}"
-report none "none@tq_off:none,none@refit0:none" "none=$cv1/defaults/none" "none@tq_off=$out/tq_off/none" \
-  "none@refit0=$out/refit0/none"
+report none "none@tq_off:none,none@refit0:none" none "$cv1/defaults/none" none@tq_off "$out/tq_off/none" \
+  none@refit0 "$out/refit0/none"
 printf '%s' "$failed" > "$out/all/failed.txt"
 
 # Descriptive: each arm's mean horizon (simulated transitions kept per start state).

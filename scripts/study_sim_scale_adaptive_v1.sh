@@ -32,19 +32,10 @@ for ((n = 10; n <= seeds; n += 10)); do study_run scale25 "$n" adaptive; done
 
 failed=""
 rm -rf "$out/all"
-# report DIR FIRST N: links seeds FIRST .. FIRST+N-1 of the three arms into DIR and writes the
-# test's report there.
+# report DIR FIRST N: the test's pairs on seeds FIRST .. FIRST+N-1 of the three arms, into DIR.
 report() {
-  local a src
-  for a in none adaptive adaptive@scale25; do
-    src="$cv1/defaults/$a"
-    [ "$a" != adaptive@scale25 ] || src="$out/scale25/adaptive"
-    need_runs --diverged study_sim_scale_adaptive_v1.sh "$src" "$2" "$3" "all $seeds runs finished before the statistics"
-    link_seeds "$1" "$a" "$src" "$2" "$3"
-  done
-  /usr/bin/python3 experiments/strategy_differences.py "$1" --report --threshold 475 \
-    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$1" \
-    --pairs "adaptive@scale25:adaptive,adaptive@scale25:none" > /dev/null
+  link_report study_sim_scale_adaptive_v1.sh "$1" "$2" "$3" "adaptive@scale25:adaptive,adaptive@scale25:none" \
+    none "$cv1/defaults/none" adaptive "$cv1/defaults/adaptive" adaptive@scale25 "$out/scale25/adaptive"
 }
 report "$out/all/seeds_0_39" 0 "$seeds"
 printf '%s' "$failed" > "$out/all/failed.txt"

@@ -62,18 +62,11 @@ for ((n = 10; n <= seeds; n += 10)); do run "$n" "adaptive,$rs" --first-seed "$f
 # The test's seeds only: links to seeds 10-39 of each arm; a diverged run is left out and listed.
 failed=""
 rm -rf "$out/all"
-for a in none adaptive "adaptive@sim_weight" "$rs@sim_weight"; do
-  case "$a" in
-    *@sim_weight) src="$out/sim_weight/${a%@sim_weight}" ;;
-    *) src="$cv1/defaults/$a" ;;
-  esac
-  need_runs --diverged study_sim_weight_v1.sh "$src" "$first" "$seeds" "all $seeds runs of seeds 10-39 finished before the statistics"
-  link_seeds "$out/all" "$a" "$src" "$first" "$seeds"
-done
+link_report study_sim_weight_v1.sh "$out/all" "$first" "$seeds" \
+  "adaptive@sim_weight:none,adaptive@sim_weight:$rs@sim_weight,adaptive@sim_weight:adaptive,$rs@sim_weight:none" \
+  none "$cv1/defaults/none" adaptive "$cv1/defaults/adaptive" adaptive@sim_weight "$out/sim_weight/adaptive" \
+  "$rs@sim_weight" "$out/sim_weight/$rs"
 printf '%s' "$failed" > "$out/all/failed.txt"
-/usr/bin/python3 experiments/strategy_differences.py "$out/all" --report --threshold 475 \
-  --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$out/all" \
-  --pairs "adaptive@sim_weight:none,adaptive@sim_weight:$rs@sim_weight,adaptive@sim_weight:adaptive,$rs@sim_weight:none" > /dev/null
 # A copy outside all/ tells the queue on any machine that the test is finished.
 keep_copies "$out" statistics.md=all/statistics.md
 echo "study_sim_weight_v1.sh: statistics in $out/all/statistics.md (copy in $out/statistics.md)"

@@ -10,6 +10,8 @@
 # cv1_study_setup + study_run: the CartPole-v1 study's pinned binary is copied from its folder,
 # and a run gets the study's flags, then the setup's, then the run's, one thread, and is logged by
 # its label.
+# link_report: a name holding '=' keeps it; complete runs linked, a diverged one left out and listed
+# in `failed`; the report gets the study's metrics and the pairs.
 # keep_copies: each copy made, in the order given, no temporary left; a missing source stops
 # before the copies after it.
 set -euo pipefail
@@ -118,6 +120,16 @@ want="--env CartPole-v1 --episodes 100 --jobs 2 --checkpoint-every 10 --log-leve
 [ "$( ( source "$lib"; root=/R; cv1_pin="$c1"; STUDY_EPISODES=2 cv1_study_setup g cv1; echo "${common[*]}" ) )" = \
   "--env CartPole-v1 --episodes 2 --jobs 2 --checkpoint-every 10 --log-level warn --plot-script /R/experiments/plot_paper_cartpole.gp" ] ||
   fail "STUDY_EPISODES did not shorten the runs"
+
+# link_report, on `arm` of the need_runs case (seeds 3-4 complete, 5 diverged), with a stand-in
+# report tool that records its arguments.
+printf 'import sys\nopen("sd_args.txt", "w").write(" ".join(sys.argv[1:]))\n' > experiments/strategy_differences.py
+msg="$( ( source "$lib"; failed=""; episodes=100; link_report who rep 3 3 "r=1:none" "r=1" arm none arm; printf '%s' "$failed" ) 2>&1)" ||
+  fail "link_report failed: $msg"
+[ "$msg" = "arm/seed_5" ] || fail "link_report listed '$msg', expected arm/seed_5"
+[ "$(ls rep/r=1 | tr '\n' ' ')" = "seed_3 seed_4 " ] && [ -L rep/none/seed_3 ] && [ ! -e rep/none/seed_5 ] || fail "link_report linked $(ls -R rep)"
+[ "$(cat sd_args.txt)" = "rep --report --threshold 475 --window 10 --detect 25 --write rep --pairs r=1:none" ] ||
+  fail "the report got '$(cat sd_args.txt)'"
 
 mkdir -p k/all/x
 echo one > k/all/x/s.md; echo two > k/all/t.md
