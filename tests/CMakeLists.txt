@@ -88,6 +88,9 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME experiments.run_costs
     COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/run_costs_test.py
             ${PROJECT_SOURCE_DIR}/experiments/run_costs.py)
+  add_test(NAME experiments.paired_seeds
+    COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/experiments/paired_seeds_test.py
+            ${PROJECT_SOURCE_DIR}/experiments/paired_seeds.py)
 endif()
 
 # The reliability table (hostile inputs, divergence, concurrent invocations, resume hygiene)
