@@ -83,7 +83,7 @@ done
 # Statistics (scripts/study_cartpole_v1_stats.sh, into <out>/report): per preset, the primary
 # arms against none and random-stop (Holm over the pairs of each metric); between presets, each
 # primary arm under paper against itself under defaults; per preset, the extras against none and
-# random-stop on their seeds.
+# random-stop on their seeds (and, exploratory, every arm of the extras' seeds side by side).
 bash scripts/study_cartpole_v1_stats.sh "$out" "$seeds" "$out/report" "$extra_seeds"
 stats=(--report --threshold 475 --window $((episodes < 10 ? episodes : 10)) --detect 25)
 # The rule laboratory's CartPole column: every rule against none and against random-stop (Holm

@@ -9,6 +9,10 @@
 #   <preset>_extras/     with EXTRA_SEEDS > 0: fixed2, fixed3, fixed10 and adaptive-unnorm on
 #                        seeds 0 .. EXTRA_SEEDS-1, each against none and the matched random stop
 #                        of the same seeds (Holm over the 8 pairs)
+#   <preset>_horizons/   with EXTRA_SEEDS > 0, exploratory (added on 2026-12-24 after the extras'
+#                        reports were read): every arm but the random stop on seeds
+#                        0 .. EXTRA_SEEDS-1 side by side, none and fixed1-10 and both adaptive
+#                        rules, and the one pair adaptive-unnorm:adaptive (Holm over that 1)
 # Each folder holds links to the runs it used (<arm>/seed_<k>), statistics.md,
 # per_run_metrics.csv and the performance profiles. Every run a report needs must be complete or
 # diverged (a FAILED file), else the script stops, naming it, before any report is written; a
@@ -77,6 +81,10 @@ if [ "$extra" -gt 0 ]; then
     for a in none "$r"; do link "$d" "$a" "$out/$p/$a" "$extra"; done
     for a in "${extras[@]}"; do link "$d" "$a" "$out/${p}_extras/$a" "$extra"; pairs+="$a:none,$a:$r,"; done
     report "$d" "${pairs%,}"
+    d="$dest.tmp/${p}_horizons"
+    for a in none fixed1 fixed5 adaptive; do link "$d" "$a" "$out/$p/$a" "$extra"; done
+    for a in "${extras[@]}"; do link "$d" "$a" "$out/${p}_extras/$a" "$extra"; done
+    report "$d" adaptive-unnorm:adaptive
   done
 fi
 # The reports replace an earlier DEST only once all are written.
