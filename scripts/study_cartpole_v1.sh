@@ -85,7 +85,6 @@ done
 # primary arm under paper against itself under defaults; per preset, the extras against none and
 # random-stop on their seeds (and, exploratory, every arm of the extras' seeds side by side).
 bash scripts/study_cartpole_v1_stats.sh "$out" "$seeds" "$out/report" "$extra_seeds"
-stats=(--report --threshold 475 --window $((episodes < 10 ? episodes : 10)) --detect 25)
 # The rule laboratory's CartPole column: every rule against none and against random-stop (Holm
 # over the 16 pairs of each metric), on the seeds all of them have (0-9), in <out>/rules.
 r="${rs[defaults]}"
@@ -100,5 +99,5 @@ for s in none fixed1 fixed5 adaptive "$r" ${rules//,/ }; do
   [ "$s" = none ] || pairs+="$s:none,"
   [ "$s" = none ] || [ "$s" = "$r" ] || pairs+="$s:$r,"
 done
-/usr/bin/python3 experiments/strategy_differences.py "$out/rules" "${stats[@]}" --write "$out/rules" --pairs "${pairs%,}" > /dev/null
+cv1_report "$out/rules" "${pairs%,}"
 echo "study_cartpole_v1.sh: statistics in $out/report/*/statistics.md and $out/rules/statistics.md"

@@ -55,10 +55,6 @@ done
 
 # The window of episodes to threshold: 10, or the run length if shorter (a smoke test's runs).
 episodes=$(( $(wc -l < "$out/defaults/none/seed_0/episodes.csv") - 1 ))
-stats=(--report --threshold 475 --window $((episodes < 10 ? episodes : 10)) --detect 25)
-report() {  # DIR PAIRS
-  /usr/bin/python3 experiments/strategy_differences.py "$1" "${stats[@]}" --write "$1" --pairs "$2" > /dev/null
-}
 rm -rf "$dest.tmp"
 mkdir -p "$dest.tmp"
 printf '%s' "$failed" > "$dest.tmp/failed.txt"
@@ -66,7 +62,7 @@ printf '%s' "$failed" > "$dest.tmp/failed.txt"
 for p in "${presets[@]}"; do
   for a in $(primary "$p"); do link "$dest.tmp/$p" "$a" "$out/$p/$a" "$seeds"; done
   r="${rs[$p]}"
-  report "$dest.tmp/$p" "adaptive:none,fixed1:none,fixed5:none,$r:none,adaptive:$r,adaptive:fixed1,adaptive:fixed5"
+  cv1_report "$dest.tmp/$p" "adaptive:none,fixed1:none,fixed5:none,$r:none,adaptive:$r,adaptive:fixed1,adaptive:fixed5"
 done
 pairs=""
 for p in "${presets[@]}"; do
@@ -74,17 +70,17 @@ for p in "${presets[@]}"; do
   link "$dest.tmp/between_presets" "${rs[$p]}@$p" "$out/$p/${rs[$p]}" "$seeds"
 done
 for a in none fixed1 fixed5 adaptive; do pairs+="$a@paper:$a@defaults,"; done
-report "$dest.tmp/between_presets" "$pairs${rs[paper]}@paper:${rs[defaults]}@defaults"
+cv1_report "$dest.tmp/between_presets" "$pairs${rs[paper]}@paper:${rs[defaults]}@defaults"
 if [ "$extra" -gt 0 ]; then
   for p in "${presets[@]}"; do
     d="$dest.tmp/${p}_extras" r="${rs[$p]}" pairs=""
     for a in none "$r"; do link "$d" "$a" "$out/$p/$a" "$extra"; done
     for a in "${extras[@]}"; do link "$d" "$a" "$out/${p}_extras/$a" "$extra"; pairs+="$a:none,$a:$r,"; done
-    report "$d" "${pairs%,}"
+    cv1_report "$d" "${pairs%,}"
     d="$dest.tmp/${p}_horizons"
     for a in none fixed1 fixed5 adaptive; do link "$d" "$a" "$out/$p/$a" "$extra"; done
     for a in "${extras[@]}"; do link "$d" "$a" "$out/${p}_extras/$a" "$extra"; done
-    report "$d" adaptive-unnorm:adaptive
+    cv1_report "$d" adaptive-unnorm:adaptive
   done
 fi
 # The reports replace an earlier DEST only once all are written.

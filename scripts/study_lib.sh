@@ -236,12 +236,19 @@ cv1_study_setup() {
           --plot-script "$root/experiments/plot_paper_cartpole.gp" "$@")
 }
 
+# cv1_report DIR PAIRS: experiments/strategy_differences.py's report on PAIRS of the arms linked
+# in DIR, written there, with the CartPole-v1 study's metrics (AUC, last 20%, episodes to a
+# trailing mean of 475 over min(episodes, 10) episodes; `episodes` is the runs' length).
+cv1_report() {
+  /usr/bin/python3 experiments/strategy_differences.py "$1" --report --threshold 475 \
+    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$1" --pairs "$2" > /dev/null
+}
+
 # link_report WHO DIR FIRST N PAIRS NAME FOLDER [NAME FOLDER...]: the report of a CartPole-v1
 # follow-up (names and folders are separate words: a random stop's holds '='). Links seeds
 # FIRST .. FIRST+N-1 of each FOLDER as arm NAME into DIR (each checked first by need_runs
-# --diverged: a diverged run is left out and appended to `failed`), then writes
-# experiments/strategy_differences.py's report on PAIRS there, with the CartPole-v1 study's
-# metrics (AUC, last 20%, episodes to a trailing mean of 475 over min(episodes, 10) episodes).
+# --diverged: a diverged run is left out and appended to `failed`), then writes cv1_report's
+# report on PAIRS there.
 link_report() {
   local who="$1" dir="$2" first="$3" n="$4" pairs="$5"
   shift 5
@@ -250,8 +257,7 @@ link_report() {
     link_seeds "$dir" "$1" "$2" "$first" "$n"
     shift 2
   done
-  /usr/bin/python3 experiments/strategy_differences.py "$dir" --report --threshold 475 \
-    --window $((episodes < 10 ? episodes : 10)) --detect 25 --write "$dir" --pairs "$pairs" > /dev/null
+  cv1_report "$dir" "$pairs"
 }
 
 # keep_copies OUT DEST=SRC...: copies each OUT/SRC to OUT/DEST, in the order given, each through a

@@ -123,7 +123,7 @@ add_test(NAME scripts.study_snapshot
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/study_snapshot_test.sh ${PROJECT_SOURCE_DIR}/scripts/study_snapshot.sh)
 
 # scripts/study_lib.sh: pin_binary with a given commit (a study computed by another's code),
-# need_runs, matched_value, cv1_study_setup with study_run, link_report and keep_copies.
+# need_runs, matched_value, cv1_study_setup with study_run, link_report (through cv1_report) and keep_copies.
 add_test(NAME scripts.study_lib
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/study_lib_test.sh ${PROJECT_SOURCE_DIR}/scripts/study_lib.sh)
 
